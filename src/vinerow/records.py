@@ -1,0 +1,134 @@
+"""Small frozen records shared by every layer.
+
+Each arrow of the pipeline (docs/architecture.md) passes one of these.  They
+hold plain floats and small numpy arrays, carry their units and frames in
+their field names, and never hold references to ROS, files or the clock.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+class SteeringMode(enum.StrEnum):
+    """The four steering modes of the thesis robot (Appendix B.5); values are the state strings it publishes."""
+
+    TWO_WD = "2wd"  # front-wheel steering, rear wheels straight (default)
+    FOUR_WD = "4wd"  # front and rear steer in counter-phase
+    SIDE = "side"  # all wheels at 90 degrees: crab sideways
+    CIRC = "circ"  # wheels tangent to a circle: spin in place
+
+    @classmethod
+    def parse(cls, text: str) -> SteeringMode:
+        """Mode from its state string ("2wd", "4wd", "side", "circ"); raises ``VehicleError`` otherwise."""
+        from vinerow.errors import VehicleError
+
+        try:
+            return cls(text.strip().lower())
+        except ValueError:
+            names = ", ".join(m.value for m in cls)
+            raise VehicleError(f"unknown steering mode {text!r}; expected one of {names}") from None
+
+
+class Decision(enum.StrEnum):
+    """Actions of the thesis motion controller (Appendix B.4 method names), plus the safe ones vinerow adds."""
+
+    GO_STRAIGHT = "goStraight"
+    GO_CLOSER = "goCloser"
+    GO_FURTHER = "goFurther"
+    RIGHT_ROT = "rightRot"
+    LEFT_ROT = "leftRot"
+    TRACK = "track"  # continuous tracking controller steering along the row
+    SLOW = "slow"  # no fresh measurement: slowing down
+    STOP = "stop"  # stopped: lost row, timeout, obstacle, end of mission
+    TURN = "turn"  # headland turn into the next row
+
+
+@dataclass(frozen=True)
+class Plane:
+    """A plane ``normal . p + offset_m = 0`` in the frame of the cloud it was fitted to.
+
+    ``normal`` is a unit vector oriented towards the sensor origin, so
+    ``offset_m`` is the (positive) distance from the sensor to the plane.
+    """
+
+    normal: FloatArray  # (3,) unit vector, towards the sensor
+    offset_m: float  # d in n . p + d = 0; distance sensor -> plane
+    inliers: int  # points within the threshold of the final plane
+    points: int  # finite points considered (after cropping)
+    rms_m: float  # RMS point-to-plane distance of the inliers
+
+
+@dataclass(frozen=True)
+class WallMeasurement:
+    """The vine wall seen from the robot: one camera frame turned into base_link quantities.
+
+    ``distance_m`` is the perpendicular distance from the base_link origin to
+    the wall plane (vinerow's definition).  ``thesis_distance_m`` is what
+    Appendix B.4 computes, ``|p_base|`` of the plane point closest to the
+    camera, which also counts the camera's height and offset (kept for the
+    faithful thesis mode; see docs/thesis-fixes.md).  ``nx`` is the x
+    component in base_link of the normal pointing away from the camera
+    (the thesis controller's input).  ``heading_deg`` is the thesis Kalman
+    filter's angle, ``atan2(n_x, n_z)`` of that normal in the camera frame:
+    for the default right-looking mount it is the robot's yaw relative to the
+    wall, positive when the nose turns away from it.
+    """
+
+    stamp_s: float
+    distance_m: float
+    thesis_distance_m: float
+    nx: float
+    heading_deg: float
+    normal_base: FloatArray  # (3,) unit normal in base_link, pointing away from the camera
+    point_base: FloatArray  # (3,) plane point closest to the camera, in base_link
+    inliers: int = 0
+    rms_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class RowEstimate:
+    """Filtered distance and heading to the followed wall, with their rates.
+
+    ``measured`` is False when the estimate is a prediction only (the frame
+    gave no plane, or the gate rejected it).
+    """
+
+    stamp_s: float
+    distance_m: float
+    heading_deg: float
+    distance_rate_mps: float = 0.0
+    heading_rate_degps: float = 0.0
+    covariance: FloatArray = field(default_factory=lambda: np.zeros((4, 4)))
+    measured: bool = True
+
+
+@dataclass(frozen=True)
+class VelocityCommand:
+    """A body-frame velocity command in base_link (REP 103: x forward, y left, z up)."""
+
+    vx_mps: float = 0.0
+    vy_mps: float = 0.0
+    wz_radps: float = 0.0
+
+    @property
+    def is_zero(self) -> bool:
+        return self.vx_mps == 0.0 and self.vy_mps == 0.0 and self.wz_radps == 0.0
+
+
+STOP_COMMAND = VelocityCommand()
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose of base_link in a world frame (odom or the simulator's vineyard frame)."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0

@@ -1,0 +1,95 @@
+"""The package's layers import only downwards, and only vinerow.ros imports rospy."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "vinerow"
+
+# Layer of each top-level module or subpackage; a module may import only strictly lower layers
+# (and itself). Level-1 siblings do not import each other.
+LAYERS: dict[str, int] = {
+    "errors": 0,
+    "records": 0,
+    "config": 0,
+    "geometry": 0,
+    "perception": 1,
+    "estimation": 1,
+    "vehicle": 1,
+    "terramechanics": 1,
+    "control": 1,
+    "pipeline": 2,
+    "sim": 3,
+    "io": 4,
+    "ros": 5,
+    "cli": 5,
+    "__main__": 6,
+    "__init__": 0,
+}
+ZERO_ORDER = {"errors": 0, "records": 1, "config": 1, "geometry": 2}
+ROS_MODULES = {"rospy", "roslib", "rosbag", "tf2_ros", "tf2_py", "genpy", "roslaunch", "rosgraph",
+               "sensor_msgs", "std_msgs", "geometry_msgs", "nav_msgs", "tf"}
+
+
+def _unit(path: Path) -> str:
+    rel = path.relative_to(SRC).parts
+    return rel[0].removesuffix(".py")
+
+
+def _imports(path: Path) -> list[tuple[str, int]]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    out: list[tuple[str, int]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(a.name, node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.append((node.module, node.lineno))
+    return out
+
+
+def test_every_unit_has_a_layer() -> None:
+    units = {_unit(p) for p in SRC.rglob("*.py")}
+    assert units <= set(LAYERS), f"add these to LAYERS: {units - set(LAYERS)}"
+
+
+def test_imports_only_go_down() -> None:
+    bad = []
+    for path in SRC.rglob("*.py"):
+        me = _unit(path)
+        for name, line in _imports(path):
+            parts = name.split(".")
+            if parts[0] != "vinerow" or len(parts) < 2:
+                continue
+            other = parts[1]
+            if other == me or other == "__init__":
+                continue
+            if LAYERS[other] > LAYERS[me] or (LAYERS[other] == LAYERS[me] and LAYERS[me] != 0):
+                bad.append(f"{path.relative_to(SRC)}:{line} ({me}, layer {LAYERS[me]}) imports {name}")
+            if LAYERS[me] == 0 and LAYERS[other] == 0 and ZERO_ORDER[other] > ZERO_ORDER.get(me, 3):
+                bad.append(f"{path.relative_to(SRC)}:{line} imports {name} (bottom-layer order)")
+    assert not bad, "\n".join(bad)
+
+
+def test_only_ros_imports_rospy() -> None:
+    bad = []
+    for path in SRC.rglob("*.py"):
+        if _unit(path) == "ros":
+            continue
+        for name, line in _imports(path):
+            if name.split(".")[0] in ROS_MODULES:
+                bad.append(f"{path.relative_to(SRC)}:{line} imports {name}")
+    assert not bad, "\n".join(bad)
+
+
+def test_core_has_no_sleep_or_wall_clock() -> None:
+    core = ("perception", "estimation", "vehicle", "terramechanics", "control", "geometry", "records", "config")
+    bad = []
+    for path in SRC.rglob("*.py"):
+        if _unit(path) not in core:
+            continue
+        text = path.read_text()
+        for needle in ("time.sleep", "time.time(", "datetime.now", "np.random.seed", "np.random.rand"):
+            if needle in text:
+                bad.append(f"{path.relative_to(SRC)} uses {needle}")
+    assert not bad, "\n".join(bad)
