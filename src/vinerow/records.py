@@ -132,3 +132,22 @@ class Pose2D:
     x_m: float = 0.0
     y_m: float = 0.0
     yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class DriveCommand:
+    """What the vehicle layer sends to the robot (real or simulated) each tick.
+
+    ``speed_mps`` is the signed rim speed of the wheels along their rolling
+    direction: forward in 2wd/4wd, towards +y (left) in side mode, and
+    counter-clockwise about the robot's centre in circ mode.  ``steer_rad``
+    is the front-wheel steering angle in 2wd and 4wd (positive turns left;
+    the rear wheels take the opposite angle in 4wd), limited to the robot's
+    steering angle; ignored in side and circ.  While ``transitioning`` the
+    wheels are still turning into ``mode`` and ``speed_mps`` is 0.
+    """
+
+    mode: SteeringMode = SteeringMode.TWO_WD
+    speed_mps: float = 0.0
+    steer_rad: float = 0.0
+    transitioning: bool = False
