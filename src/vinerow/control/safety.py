@@ -1,0 +1,122 @@
+"""Safety checks every vinerow row controller shares: no driving blind, no absurd or dangerous walls.
+
+Vine rows have gaps of missing vines (up to about 3 m), in which the camera
+sees no canopy.  A controller must cross them, so "no measurement" is
+limited by the *distance* driven since the last measurement (integrated
+from the commanded forward speed, which overestimates the distance while
+the vehicle ramps: conservative), with a time cap on top.  The thesis
+controller had no such limit: without messages it published nothing and a
+ROS base keeps executing the last ``cmd_vel``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from vinerow.errors import ConfigError, InputError
+from vinerow.records import WallMeasurement
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Limits on what a controller accepts before it slows or stops (not in the thesis)."""
+
+    max_blind_distance_m: float = 3.5  # drive at most this far without a measurement (gaps are up to 3 m)
+    measurement_timeout_s: float = 30.0  # and at most this long (covers a stalled or very slow robot)
+    blind_speed_factor: float = 0.5  # forward speed factor while no measurement
+    min_distance_m: float = 0.35  # a wall closer than this to base_link: stop (the chassis is 0.29 m wide each side)
+    max_distance_m: float = 2.0  # a plane farther than this is absurd for a row face: ignore the frame
+    max_wall_heading_deg: float = 45.0  # |heading| beyond this: the plane faces the robot's front: stop
+
+    def __post_init__(self) -> None:
+        for name in ("max_blind_distance_m", "measurement_timeout_s", "min_distance_m", "max_distance_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"SafetyConfig.{name} must be a positive finite number, got {v!r}")
+        if not 0.0 <= self.blind_speed_factor <= 1.0:
+            raise ConfigError(f"SafetyConfig.blind_speed_factor must be in [0, 1], got {self.blind_speed_factor!r}")
+        if not self.min_distance_m < self.max_distance_m:
+            raise ConfigError("SafetyConfig.min_distance_m must be below max_distance_m")
+        if not 0.0 < self.max_wall_heading_deg < 90.0:
+            raise ConfigError(
+                f"SafetyConfig.max_wall_heading_deg must be in (0, 90), got {self.max_wall_heading_deg!r}"
+            )
+
+
+def check_stamp(stamp_s: float, last_s: float | None) -> float:
+    """A finite, non-decreasing stamp, else :class:`InputError`."""
+    if not isinstance(stamp_s, (int, float)) or not math.isfinite(stamp_s):
+        raise InputError(f"stamp must be a finite number of seconds, got {stamp_s!r}")
+    if last_s is not None and stamp_s < last_s:
+        raise InputError(f"time went backwards: stamp {stamp_s:.6f} s after {last_s:.6f} s")
+    return float(stamp_s)
+
+
+def wall_danger(wall: WallMeasurement, config: SafetyConfig) -> tuple[str, bool]:
+    """Classify a raw measurement: ``(reason, stop)``.
+
+    ``("", False)``: usable.  ``(reason, True)``: stop now (too close, or a
+    wall in front).  ``(reason, False)``: absurd, ignore this frame.
+    """
+    d, h = wall.distance_m, wall.heading_deg
+    if not (math.isfinite(d) and math.isfinite(h)):
+        return f"non-finite wall measurement (distance {d!r}, heading {h!r}): ignored", False
+    return distance_heading_danger(d, h, config)
+
+
+def distance_heading_danger(distance_m: float, heading_deg: float, config: SafetyConfig) -> tuple[str, bool]:
+    """As :func:`wall_danger` for a distance and heading (raw or filtered)."""
+    if abs(heading_deg) > config.max_wall_heading_deg:
+        return (
+            f"wall in front: plane at {heading_deg:+.1f} deg to the robot "
+            f"(limit {config.max_wall_heading_deg:g}): stop",
+            True,
+        )
+    if distance_m < config.min_distance_m:
+        return f"wall too close: {distance_m:.3f} m < {config.min_distance_m:g} m: stop", True
+    if distance_m > config.max_distance_m:
+        return f"absurd distance {distance_m:.3f} m > {config.max_distance_m:g} m: frame ignored", False
+    return "", False
+
+
+class Watchdog:
+    """Tracks time and commanded distance since the last usable measurement."""
+
+    def __init__(self, config: SafetyConfig) -> None:
+        self.config = config
+        self.last_measured_s: float | None = None
+        self.blind_distance_m = 0.0
+        self._last_s: float | None = None
+        self._last_vx = 0.0
+
+    def tick(self, stamp_s: float) -> float:
+        """Advance to ``stamp_s``; integrates the previous command's forward speed. Returns dt."""
+        stamp = check_stamp(stamp_s, self._last_s)
+        dt = 0.0 if self._last_s is None else stamp - self._last_s
+        self.blind_distance_m += abs(self._last_vx) * dt
+        self._last_s = stamp
+        return dt
+
+    def measured(self, stamp_s: float) -> None:
+        self.last_measured_s = stamp_s
+        self.blind_distance_m = 0.0
+
+    def commanded(self, vx_mps: float) -> None:
+        self._last_vx = vx_mps
+
+    def blind_reason(self, stamp_s: float) -> tuple[str, bool]:
+        """Why we are blind and whether that means stop: ``(reason, stop)``."""
+        c = self.config
+        if self.last_measured_s is None:
+            return "no measurement yet: waiting for the wall", True
+        age = stamp_s - self.last_measured_s
+        if self.blind_distance_m > c.max_blind_distance_m:
+            return (
+                f"lost row: {self.blind_distance_m:.2f} m without a measurement "
+                f"(limit {c.max_blind_distance_m:g} m): stop",
+                True,
+            )
+        if age > c.measurement_timeout_s:
+            return f"lost row: no measurement for {age:.2f} s (limit {c.measurement_timeout_s:g} s): stop", True
+        return f"no measurement for {age:.2f} s, {self.blind_distance_m:.2f} m: slowing", False
