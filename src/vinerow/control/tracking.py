@@ -1,0 +1,228 @@
+"""A continuous row-tracking controller: follow the canopy face at a set distance while driving forward.
+
+Not in the thesis (its B.4 controller stops to crab or spin; each switch of
+steering mode costs seconds).  This one steers in 2wd (or 4wd) with the
+front wheels and never changes mode inside a row.
+
+Model (docs/control.md, "Tracking controller").  With ``e`` the lateral
+offset from the desired line (positive to the robot's left), ``psi`` the yaw
+relative to the wall (the filter's heading, counter-clockwise positive) and
+``s`` the distance travelled, a straight wall gives::
+
+    de/ds = sin(psi),   dpsi/ds = kappa = wz / vx
+
+For a wall on the right ``e = d - d_des``; on the left ``e = d_des - d``.
+The law is a nested heading-reference law on curvature, so the path it
+drives does not depend on the speed::
+
+    psi_ref = -clip(atan(k_e * e), max_approach)             approach angle
+    kappa   = k_psi * (sin(psi_ref) - sin(psi)) - k_i * ∫ e ds
+    wz      = vx * clip(kappa, kappa_max),  kappa_max = tan(30°) / L   (2wd; 2 tan(30°) / L in 4wd)
+
+Linearised, ``e'' + k_psi e' + k_psi k_e e + k_i ∫e = 0`` in arc length: the
+defaults (``k_psi = 2.0 /m``, ``k_e = 0.6 /m``, ``k_i = 0.1 /m²``) give a
+natural spatial frequency of about 1.1 /m and damping 0.9 (Routh:
+``k_psi² k_e > k_i``).  The measurement is extrapolated over ``latency_s``
+with the last command (the vehicle layer's 0.1 s tick and the camera); the
+integral runs only while ``|e| < integral_band_m`` and the curvature is not
+saturated (no windup while entering a row), and
+between measurements (gaps of missing vines) the controller dead-reckons
+``e`` and ``psi`` from its own commands, at reduced speed, until the safety
+limits stop it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from vinerow.control.output import ControlOutput
+from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, wall_danger
+from vinerow.errors import ConfigError
+from vinerow.records import STOP_COMMAND, Decision, RowEstimate, VelocityCommand, WallMeasurement
+
+WALL_SIDES = ("right", "left")
+STEERING_MODES = ("2wd", "4wd")
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Gains and limits of :class:`TrackingController` (vinerow design, not in the thesis)."""
+
+    d_des_m: float = 0.6  # thesis B.4 line 14: desired distance to the wall
+    speed_mps: float = 0.5  # forward speed (issue 5: targets at 0.5 and 1.0 m/s)
+    wall_side: str = "right"  # the default camera mount looks right (config.CameraMount)
+    mode: str = "2wd"  # front-wheel steering; "4wd" steers the rear wheels in counter-phase
+    wheelbase_m: float = 0.75  # config.RobotGeometry.wheelbase_m (B.6)
+    steering_angle_deg: float = 30.0  # config.RobotGeometry.steering_angle_deg (B.6)
+    k_psi_per_m: float = 2.0  # heading gain on curvature (1/m)
+    k_e_per_m: float = 0.6  # lateral error -> reference heading (1/m)
+    k_i_per_m2: float = 0.1  # integral of the lateral error over distance (1/m²); 0 disables
+    integral_limit_m2: float = 0.5  # |∫e ds| clamp (anti-windup)
+    integral_band_m: float = 0.05  # integrate only while |e| is below this (no windup on entry transients)
+    max_approach_deg: float = 25.0  # largest reference heading towards the line
+    latency_s: float = 0.1  # measurement-to-wheels delay to extrapolate over
+    slow_error_m: float = 0.10  # lateral error beyond which the speed falls (halved at twice this)
+    slow_sigma_m: float | None = 0.05  # distance std of the estimate beyond which the speed falls; None: ignore
+    min_speed_factor: float = 0.3  # the speed never falls below this fraction while tracking
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("d_des_m", "speed_mps", "wheelbase_m", "k_psi_per_m", "k_e_per_m", "integral_limit_m2",
+                     "integral_band_m", "max_approach_deg", "slow_error_m", "min_speed_factor"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"TrackingConfig.{name} must be a positive finite number, got {v!r}")
+        for name in ("k_i_per_m2", "latency_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"TrackingConfig.{name} must be a finite number >= 0, got {v!r}")
+        if self.slow_sigma_m is not None and not (math.isfinite(self.slow_sigma_m) and self.slow_sigma_m > 0):
+            raise ConfigError(f"TrackingConfig.slow_sigma_m must be positive or None, got {self.slow_sigma_m!r}")
+        if not 0 < self.steering_angle_deg < 90:
+            raise ConfigError(f"TrackingConfig.steering_angle_deg must be in (0, 90), got {self.steering_angle_deg!r}")
+        if self.min_speed_factor > 1:
+            raise ConfigError("TrackingConfig.min_speed_factor must be at most 1")
+        if self.max_approach_deg >= 90:
+            raise ConfigError("TrackingConfig.max_approach_deg must be below 90")
+        if self.wall_side not in WALL_SIDES:
+            raise ConfigError(f"TrackingConfig.wall_side must be one of {WALL_SIDES}, got {self.wall_side!r}")
+        if self.mode not in STEERING_MODES:
+            raise ConfigError(f"TrackingConfig.mode must be one of {STEERING_MODES}, got {self.mode!r}")
+        if not isinstance(self.safety, SafetyConfig):
+            raise ConfigError("TrackingConfig.safety must be a SafetyConfig")
+
+    @property
+    def max_curvature_per_m(self) -> float:
+        """``tan(steer) / L`` in 2wd (bicycle model about the rear axle); twice that in 4wd."""
+        k = math.tan(math.radians(self.steering_angle_deg)) / self.wheelbase_m
+        return 2.0 * k if self.mode == "4wd" else k
+
+    @property
+    def side_sign(self) -> float:
+        return 1.0 if self.wall_side == "right" else -1.0
+
+
+class TrackingController:
+    """``step(estimate, wall, stamp_s) -> ControlOutput`` with ``VelocityCommand(vx, 0, wz)``."""
+
+    def __init__(self, config: TrackingConfig = TrackingConfig()) -> None:
+        if not isinstance(config, TrackingConfig):
+            raise ConfigError(f"config must be a TrackingConfig, got {type(config).__name__}")
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the row: integral, dead-reckoned state and watchdog."""
+        self._watch = Watchdog(self.config.safety)
+        self.e_m = 0.0  # lateral offset from the desired line, + = robot's left
+        self.psi_rad = 0.0  # yaw relative to the wall, counter-clockwise
+        self.integral_m2 = 0.0
+        self._cmd = STOP_COMMAND
+        self._have_state = False
+
+    def _propagate(self, dt: float) -> None:
+        """Dead-reckon e and psi over dt with the last command (straight wall)."""
+        if dt <= 0 or not self._have_state:
+            return
+        vx, wz = self._cmd.vx_mps, self._cmd.wz_radps
+        psi_mid = self.psi_rad + 0.5 * wz * dt
+        self.e_m += vx * math.sin(psi_mid) * dt
+        self.psi_rad += wz * dt
+
+    def _set_from(self, distance_m: float, heading_deg: float) -> None:
+        c = self.config
+        self.e_m = c.side_sign * (distance_m - c.d_des_m)
+        self.psi_rad = math.radians(heading_deg)
+        self._have_state = True
+
+    def curvature(self, e_m: float, psi_rad: float) -> tuple[float, bool]:
+        """The law's curvature (1/m) for an offset and yaw, and whether it saturated (no integral term)."""
+        c = self.config
+        approach = math.radians(c.max_approach_deg)
+        psi_ref = -max(-approach, min(approach, math.atan(c.k_e_per_m * e_m)))
+        kappa = c.k_psi_per_m * (math.sin(psi_ref) - math.sin(psi_rad)) - c.k_i_per_m2 * self.integral_m2
+        k_max = c.max_curvature_per_m
+        return max(-k_max, min(k_max, kappa)), abs(kappa) > k_max
+
+    def step(self, estimate: RowEstimate | None, wall: WallMeasurement | None, stamp_s: float) -> ControlOutput:
+        """One control step.
+
+        A measured ``estimate`` (or, without one, the raw ``wall``) resets
+        the state; otherwise the controller dead-reckons and slows.  A raw
+        wall that is too close or faces the robot stops it; an absurd one is
+        ignored.
+        """
+        c = self.config
+        watch = self._watch
+        stamp = float(stamp_s)
+        dt = watch.tick(stamp)
+        self._propagate(dt)
+        absurd = ""
+        if wall is not None:
+            reason, stop = wall_danger(wall, c.safety)
+            if stop:
+                return self._stop(reason)
+            absurd = reason
+        source = ""
+        sigma = 0.0
+        if estimate is not None:
+            if estimate.measured and not absurd:
+                reason, stop = distance_heading_danger(estimate.distance_m, estimate.heading_deg, c.safety)
+                if stop:
+                    return self._stop(f"filtered {reason}")
+                if reason:
+                    absurd = f"filtered {reason}"
+                else:
+                    self._set_from(estimate.distance_m, estimate.heading_deg)
+                    cov = estimate.covariance
+                    sigma = math.sqrt(max(float(cov[3, 3]), 0.0)) if cov.shape == (4, 4) else 0.0
+                    source = "filtered"
+        elif wall is not None and not absurd:
+            self._set_from(wall.distance_m, wall.heading_deg)
+            source = "raw"
+        factor = 1.0
+        notes: list[str] = []
+        if source:
+            watch.measured(stamp)
+            decision = Decision.TRACK
+        else:
+            reason, stop = watch.blind_reason(stamp)
+            if absurd:
+                reason = f"{absurd}; {reason}"
+            if stop or not self._have_state:
+                return self._stop(reason)
+            decision = Decision.SLOW
+            factor = c.safety.blind_speed_factor
+            notes.append(reason)
+        # slow down for a large error or an uncertain estimate
+        err = abs(self.e_m)
+        if err > c.slow_error_m:
+            factor = min(factor, max(c.min_speed_factor, c.slow_error_m / err))
+            notes.append(f"large lateral error {self.e_m:+.3f} m: slowing")
+        if c.slow_sigma_m is not None and sigma > c.slow_sigma_m:
+            factor = min(factor, max(c.min_speed_factor, c.slow_sigma_m / sigma))
+            notes.append(f"uncertain estimate (sigma {sigma:.3f} m): slowing")
+        if factor < 1.0 and decision is Decision.TRACK:
+            decision = Decision.SLOW
+        vx = c.speed_mps * factor
+        # extrapolate over the latency with the last command, then the law
+        tau = c.latency_s
+        psi_p = self.psi_rad + self._cmd.wz_radps * tau
+        e_p = self.e_m + vx * math.sin(self.psi_rad + 0.5 * self._cmd.wz_radps * tau) * tau
+        kappa, saturated = self.curvature(e_p, psi_p)
+        if source and not saturated and c.k_i_per_m2 > 0 and dt > 0 and err < c.integral_band_m:
+            lim = c.integral_limit_m2
+            self.integral_m2 = max(-lim, min(lim, self.integral_m2 + self.e_m * self._cmd.vx_mps * dt))
+        cmd = VelocityCommand(vx_mps=vx, vy_mps=0.0, wz_radps=vx * kappa)
+        head = f"{source or 'dead-reckoned'} e = {self.e_m:+.3f} m, psi = {math.degrees(self.psi_rad):+.2f} deg"
+        reason = "; ".join([head + f", kappa = {kappa:+.3f} /m", *notes])
+        return self._out(cmd, decision, reason)
+
+    def _stop(self, reason: str) -> ControlOutput:
+        return self._out(STOP_COMMAND, Decision.STOP, reason)
+
+    def _out(self, cmd: VelocityCommand, decision: Decision, reason: str) -> ControlOutput:
+        self._cmd = cmd
+        self._watch.commanded(cmd.vx_mps)
+        return ControlOutput(cmd, decision, reason)

@@ -1,0 +1,208 @@
+"""The continuous tracking controller: signs, limits, safety, and a small closed loop with delay."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vinerow.control.safety import SafetyConfig
+from vinerow.control.tracking import TrackingConfig, TrackingController
+from vinerow.errors import ConfigError, InputError
+from vinerow.estimation.filters import ConstantVelocityKalman
+from vinerow.records import Decision, RowEstimate, WallMeasurement
+
+
+def wall(distance_m: float, heading_deg: float, stamp_s: float = 0.0) -> WallMeasurement:
+    h = math.radians(heading_deg) if math.isfinite(heading_deg) else 0.0
+    n = np.array([-math.sin(h), -math.cos(h), 0.0])
+    return WallMeasurement(
+        stamp_s=stamp_s,
+        distance_m=distance_m,
+        thesis_distance_m=math.hypot(distance_m, 0.7),
+        nx=float(n[0]),
+        heading_deg=heading_deg,
+        normal_base=n,
+        point_base=np.array([0.0, -distance_m, 0.7]),
+    )
+
+
+def closed_loop(
+    speed: float,
+    rng: np.random.Generator,
+    duration_s: float = 40.0,
+    sigma_d: float = 0.005,
+    sigma_h: float = 0.5,
+    y0: float = 0.7,
+    yaw0_deg: float = 3.0,
+    gap: tuple[float, float] | None = None,
+    config: TrackingConfig | None = None,
+):
+    """Bicycle model about the rear axle, wall face along y = 0 on the right.
+
+    Vehicle layer as the brief describes it: commands sampled at 10 Hz and
+    applied one tick later (0.1 s delay), speed ramp 0.05 m/s per tick,
+    steering angle rate-limited to 60 deg/s; camera at 30 Hz.
+    """
+    cfg = config or TrackingConfig(speed_mps=speed)
+    ctl, kf = TrackingController(cfg), ConstantVelocityKalman()
+    L, dt = 0.75, 1 / 300
+    x, y, yaw, v, steer = 0.0, y0, math.radians(yaw0_deg), 0.0, 0.0
+    pending, applied = (0.0, 0.0), (0.0, 0.0)
+    log = []
+    n_steps = int(duration_s / dt)
+    for i in range(n_steps):
+        t = i * dt
+        if i % 10 == 0:  # camera frame, 30 Hz
+            seen = gap is None or not (gap[0] <= x <= gap[1])
+            m = wall(y + rng.normal(0, sigma_d), math.degrees(yaw) + rng.normal(0, sigma_h), t) if seen else None
+            est = kf.update(m, t)
+            out = ctl.step(est, m, t)
+            latest = (out.command.vx_mps, out.command.wz_radps)
+            log.append((t, x, y, yaw, out.decision, out.command))
+        if i % 30 == 0:  # vehicle tick, 10 Hz: apply the command received one tick earlier
+            applied, pending = pending, latest
+        v_target, wz_target = applied
+        v += max(-0.5 * dt, min(0.5 * dt, v_target - v))
+        steer_target = math.atan2(wz_target * L, v_target) if v_target > 1e-6 else 0.0
+        steer += max(-math.radians(60) * dt, min(math.radians(60) * dt, steer_target - steer))
+        x += v * math.cos(yaw) * dt
+        y += v * math.sin(yaw) * dt
+        yaw += v * math.tan(steer) / L * dt
+    return log
+
+
+def _errors(log, after_x: float):
+    ys = np.array([r[2] for r in log if r[1] > after_x])
+    yaws = np.array([r[3] for r in log if r[1] > after_x])
+    return ys - 0.6, np.degrees(yaws)
+
+
+@pytest.mark.parametrize(("speed", "rms_max", "max_max"), [(0.5, 0.02, 0.06), (1.0, 0.025, 0.06)])
+def test_closed_loop_with_delay_meets_the_issue_targets_in_a_kinematic_model(
+    speed: float, rms_max: float, max_max: float, rng: np.random.Generator
+) -> None:
+    log = closed_loop(speed, rng, duration_s=24.0 / speed)
+    e, h = _errors(log, after_x=4.0)  # after the initial 10 cm / 3 deg transient
+    assert np.sqrt(np.mean(e**2)) < rms_max
+    assert np.max(np.abs(e)) < max_max
+    assert np.sqrt(np.mean(h**2)) < 1.0
+    assert all(r[4] in (Decision.TRACK, Decision.SLOW) for r in log[1:])
+
+
+def test_converges_from_an_offset_without_overshooting_much(rng: np.random.Generator) -> None:
+    log = closed_loop(0.5, rng, duration_s=30.0, y0=0.9, yaw0_deg=0.0, sigma_d=0.0, sigma_h=0.0)
+    ys = np.array([r[2] for r in log])
+    assert abs(ys[-1] - 0.6) < 0.005
+    assert ys.min() > 0.6 - 0.03  # overshoot under 10 % of the 0.3 m step
+
+
+def test_crosses_a_three_metre_gap_without_stopping(rng: np.random.Generator) -> None:
+    log = closed_loop(0.5, rng, duration_s=40.0, gap=(8.0, 11.0))
+    in_gap = [r for r in log if 8.2 < r[1] < 10.8]
+    assert in_gap
+    assert all(r[4] is Decision.SLOW for r in in_gap)
+    assert all(r[5].vx_mps > 0 for r in log[1:])
+    e, _ = _errors([r for r in log if 8.0 < r[1] < 12.0], after_x=0.0)
+    assert np.max(np.abs(e)) < 0.05
+
+
+def test_signs_right_and_left_walls() -> None:
+    right = TrackingController(TrackingConfig())
+    out = right.step(None, wall(0.8, 0.0), 0.0)  # too far from a wall on the right: turn right
+    assert out.command.wz_radps < 0
+    out = TrackingController(TrackingConfig()).step(None, wall(0.6, 5.0), 0.0)  # nose away: turn back right
+    assert out.command.wz_radps < 0
+    left = TrackingController(TrackingConfig(wall_side="left"))
+    assert left.step(None, wall(0.8, 0.0), 0.0).command.wz_radps > 0
+
+
+def test_steering_limit_2wd_and_4wd() -> None:
+    for mode, factor in (("2wd", 1.0), ("4wd", 2.0)):
+        ctl = TrackingController(TrackingConfig(mode=mode, k_psi_per_m=50.0))
+        out = ctl.step(None, wall(0.6, 30.0), 0.0)
+        limit = factor * out.command.vx_mps * math.tan(math.radians(30)) / 0.75
+        assert abs(out.command.wz_radps) == pytest.approx(limit)
+
+
+def test_stops_after_timeout_and_says_why() -> None:
+    ctl = TrackingController(TrackingConfig(safety=SafetyConfig(max_blind_distance_m=1.0)))
+    assert ctl.step(None, None, 0.0).decision is Decision.STOP  # never seen the row: do not start blind
+    ctl.step(None, wall(0.6, 0.0), 0.1)
+    t, out = 0.1, None
+    for _ in range(300):
+        t += 1 / 30
+        out = ctl.step(RowEstimate(stamp_s=t, distance_m=0.6, heading_deg=0.0, measured=False), None, t)
+        if out.decision is Decision.STOP:
+            break
+    assert out is not None
+    assert out.decision is Decision.STOP
+    assert out.command.is_zero
+    assert "lost row" in out.reason
+    assert 3.5 < t < 4.5  # 1 m at half of 0.5 m/s
+
+
+@pytest.mark.parametrize(
+    ("d", "h", "decision", "text"),
+    [
+        (0.2, 0.0, Decision.STOP, "too close"),
+        (0.6, 80.0, Decision.STOP, "in front"),
+        (4.0, 0.0, Decision.SLOW, "absurd"),
+    ],
+)
+def test_absurd_distance_and_wall_in_front(d: float, h: float, decision: Decision, text: str) -> None:
+    ctl = TrackingController()
+    ctl.step(None, wall(0.6, 0.0), 0.0)
+    out = ctl.step(None, wall(d, h), 1 / 30)
+    assert out.decision is decision
+    assert text in out.reason
+
+
+def test_slows_when_uncertain() -> None:
+    ctl = TrackingController()
+    cov = np.diag([1.0, 1.0, 1.0, 0.1**2])
+    out = ctl.step(RowEstimate(stamp_s=0.0, distance_m=0.6, heading_deg=0.0, covariance=cov), None, 0.0)
+    assert out.decision is Decision.SLOW
+    assert out.command.vx_mps == pytest.approx(0.5 * 0.05 / 0.1)
+    assert "uncertain" in out.reason
+
+
+def test_bad_inputs() -> None:
+    with pytest.raises(ConfigError):
+        TrackingConfig(speed_mps=0.0)
+    with pytest.raises(ConfigError):
+        TrackingConfig(wall_side="up")
+    with pytest.raises(ConfigError):
+        TrackingConfig(mode="side")
+    ctl = TrackingController()
+    ctl.step(None, wall(0.6, 0.0), 1.0)
+    with pytest.raises(InputError):
+        ctl.step(None, wall(0.6, 0.0), 0.0)
+
+
+@settings(max_examples=80, derandomize=True, deadline=None)
+@given(
+    st.floats(0.1, 1.5),
+    st.lists(
+        st.tuples(st.floats(0.0, 0.3), st.one_of(st.none(), st.tuples(st.floats(0.0, 5.0), st.floats(-89.0, 89.0)))),
+        min_size=1,
+        max_size=60,
+    ),
+)
+def test_command_limits_always_hold(speed: float, steps) -> None:
+    cfg = TrackingConfig(speed_mps=speed)
+    ctl = TrackingController(cfg)
+    t = 0.0
+    for dt, m in steps:
+        t += dt
+        out = ctl.step(None, None if m is None else wall(m[0], m[1]), t)
+        c = out.command
+        assert all(math.isfinite(v) for v in (c.vx_mps, c.vy_mps, c.wz_radps))
+        assert 0.0 <= c.vx_mps <= speed + 1e-12
+        assert c.vy_mps == 0.0
+        assert abs(c.wz_radps) <= c.vx_mps * cfg.max_curvature_per_m + 1e-12
+        if out.decision is Decision.STOP:
+            assert c.is_zero
