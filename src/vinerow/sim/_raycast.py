@@ -1,0 +1,276 @@
+"""Numba ray casting against the vineyard (the simulator's hot path; see docs/simulator.md).
+
+The world's obstacles are vertical: canopy slabs between two face polylines
+(with a bottom and a top height), posts and trunks (vertical cylinders), over
+a flat ground ``z = 0``.  A ray is therefore cast in two steps: its horizontal
+direction is intersected in 2D with the face segments and the circles, giving
+a short sorted list of candidate hits along the horizontal distance ``t``;
+then the ray's height at each candidate, ``z = z0 + k t``, decides which one it
+really hits (within the canopy's height, under the post's top) or whether the
+ground comes first.  For a level camera every pixel of an image column shares
+its horizontal direction, so the 2D step runs once per column and the
+per-pixel work is a few comparisons and one texture lookup: no
+transcendental function per pixel.
+
+Segment rows (``segs``): ax, ay, bx, by, s_a, s_b, bottom_a, bottom_b, top_a,
+top_b, thick_a, thick_b, out_nx, out_ny, face_index.  Circle rows: x, y,
+radius, height, kind (0 post, 1 trunk).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+_JIT: dict[str, Any] = {"cache": True, "nogil": True, "fastmath": {"contract", "nsz", "arcp"}, "error_model": "numpy"}
+
+MAX_HITS = 24
+HIT_FIELDS = 8  # t, kind (0 face, 1 post, 2 trunk), along_m, bottom, top, thick, cos_inc, face
+KIND_FACE = 0.0
+KIND_POST = 1.0
+KIND_TRUNK = 2.0
+# per-pixel hit class written by the renderer
+CLASS_NONE = 0
+CLASS_CANOPY = 1
+CLASS_POST = 2
+CLASS_TRUNK = 3
+CLASS_GROUND = 4
+
+
+@nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
+def _insert(hits: np.ndarray, row: int, n: int, t: float, kind: float, along: float, bottom: float, top: float,
+            thick: float, cos_inc: float, face: float) -> int:  # pragma: no cover - compiled
+    if n >= MAX_HITS:
+        if t >= hits[row, n - 1, 0]:
+            return n
+        n -= 1
+    i = n
+    while i > 0 and hits[row, i - 1, 0] > t:
+        for f in range(HIT_FIELDS):
+            hits[row, i, f] = hits[row, i - 1, f]
+        i -= 1
+    hits[row, i, 0] = t
+    hits[row, i, 1] = kind
+    hits[row, i, 2] = along
+    hits[row, i, 3] = bottom
+    hits[row, i, 4] = top
+    hits[row, i, 5] = thick
+    hits[row, i, 6] = cos_inc
+    hits[row, i, 7] = face
+    return n + 1
+
+
+@nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
+def cast_2d(px: float, py: float, hx: float, hy: float, t_max: float, segs: np.ndarray, circles: np.ndarray,
+            hits: np.ndarray, row: int) -> int:  # pragma: no cover - compiled
+    """Sorted entry hits of the horizontal ray ``p + t h`` (``|h| = 1``), ``0 < t < t_max``, into ``hits[row]``.
+
+    Returns the count.
+    """
+    n = 0
+    for j in range(segs.shape[0]):
+        nx = segs[j, 12]
+        ny = segs[j, 13]
+        cos_inc = -(hx * nx + hy * ny)
+        if cos_inc <= 1e-6:
+            continue  # leaving the canopy or grazing: not an entry
+        ax = segs[j, 0]
+        ay = segs[j, 1]
+        ex = segs[j, 2] - ax
+        ey = segs[j, 3] - ay
+        den = hx * ey - hy * ex
+        if den == 0.0:
+            continue
+        wx = ax - px
+        wy = ay - py
+        t = (wx * ey - wy * ex) / den
+        if t <= 0.0 or t >= t_max:
+            continue
+        u = (wx * hy - wy * hx) / den
+        if u < 0.0 or u > 1.0:
+            continue
+        along = segs[j, 4] + u * (segs[j, 5] - segs[j, 4])
+        bottom = segs[j, 6] + u * (segs[j, 7] - segs[j, 6])
+        top = segs[j, 8] + u * (segs[j, 9] - segs[j, 8])
+        thick = segs[j, 10] + u * (segs[j, 11] - segs[j, 10])
+        n = _insert(hits, row, n, t, KIND_FACE, along, bottom, top, thick, cos_inc, segs[j, 14])
+    for j in range(circles.shape[0]):
+        cx = circles[j, 0] - px
+        cy = circles[j, 1] - py
+        r = circles[j, 2]
+        b = cx * hx + cy * hy
+        c = cx * cx + cy * cy - r * r
+        disc = b * b - c
+        if disc < 0.0 or c < 0.0:
+            continue
+        t = b - math.sqrt(disc)
+        if t <= 0.0 or t >= t_max:
+            continue
+        kind = KIND_POST if circles[j, 4] == 0.0 else KIND_TRUNK
+        n = _insert(hits, row, n, t, kind, 0.0, 0.0, circles[j, 3], 0.0, 1.0, -1.0)
+    return n
+
+
+@nb.njit(inline="always", **_JIT)  # type: ignore[misc,untyped-decorator]
+def resolve(hits: np.ndarray, row: int, n: int, z0: float, k: float, texture: np.ndarray, cell_inv: float,
+            t_ground: float) -> tuple[float, int]:  # pragma: no cover - compiled
+    """First real hit along a ray of slope ``k`` among ``hits[row, :n]``: ``(t, class)``, t = inf if none."""
+    th = texture.shape[1]
+    tw = texture.shape[2]
+    for i in range(n):
+        t = hits[row, i, 0]
+        if t >= t_ground:
+            break
+        z = z0 + k * t
+        kind = hits[row, i, 1]
+        if kind == KIND_FACE:
+            if z < hits[row, i, 3] or z > hits[row, i, 4]:
+                continue
+            iu = int(hits[row, i, 2] * cell_inv) & (tw - 1)  # texture width is a power of two
+            iv = int(z * cell_inv)
+            if iv >= th:
+                iv = th - 1
+            depth = texture[int(hits[row, i, 7]), iv, iu]
+            if depth >= hits[row, i, 5]:
+                continue  # a hole through the whole canopy
+            c = hits[row, i, 6]
+            if c < 0.25:
+                c = 0.25
+            return t + depth / c, CLASS_CANOPY
+        if z < 0.0 or z > hits[row, i, 4]:
+            continue
+        return t, (CLASS_POST if kind == KIND_POST else CLASS_TRUNK)
+    if t_ground < math.inf:
+        return t_ground, CLASS_GROUND
+    return math.inf, CLASS_NONE
+
+
+@nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
+def render_depth(depth: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: float, py: float, z0: float,
+                 cos_yaw: float, sin_yaw: float, hbx: np.ndarray, hby: np.ndarray, slope: np.ndarray,
+                 hlen: np.ndarray, level: bool, t_max: float, z_clip: float, segs: np.ndarray,
+                 circles: np.ndarray, texture: np.ndarray, cell_inv: float,
+                 hitbuf: np.ndarray, counts: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Noise-free depth (camera z, m; inf for none) of pixel rows v0..v1-1 and the class of each hit.
+
+    ``hbx, hby`` (H, W): horizontal unit direction of each pixel ray in
+    base_link; ``slope`` (H, W): vertical rise per horizontal metre;
+    ``hlen`` (H, W): horizontal length of the ray direction with camera z = 1.
+    ``hitbuf`` (W, MAX_HITS, HIT_FIELDS) and ``counts`` (W,) are scratch.
+    For a level camera the 2D casts run once per column, then the pixels are
+    resolved row by row (contiguous memory).
+    """
+    w = depth.shape[1]
+    th = texture.shape[1]
+    tw = texture.shape[2]
+    for v in range(v0, v1):
+        if v == v0 or not level:
+            for u in range(w):
+                bx = hbx[v, u]
+                by = hby[v, u]
+                counts[u] = cast_2d(px, py, cos_yaw * bx - sin_yaw * by, sin_yaw * bx + cos_yaw * by, t_max, segs,
+                                    circles, hitbuf, u)
+        for u in range(w):
+            k = slope[v, u]
+            t_ground = z0 / (-k) if k < 0.0 else math.inf
+            # first real hit among the column's sorted 2D hits (inlined: this is the per-pixel hot loop)
+            t_hit = math.inf
+            cls = CLASS_NONE
+            for i in range(counts[u]):
+                t = hitbuf[u, i, 0]
+                if t >= t_ground:
+                    break
+                z = z0 + k * t
+                if hitbuf[u, i, 1] == KIND_FACE:
+                    if z < hitbuf[u, i, 3] or z > hitbuf[u, i, 4]:
+                        continue
+                    iu = int(hitbuf[u, i, 2] * cell_inv) & (tw - 1)  # texture width is a power of two
+                    iv = min(int(z * cell_inv), th - 1)
+                    d = texture[int(hitbuf[u, i, 7]), iv, iu]
+                    if d >= hitbuf[u, i, 5]:
+                        continue  # a hole through the whole canopy
+                    t_hit = t + d / max(hitbuf[u, i, 6], 0.25)
+                    cls = CLASS_CANOPY
+                    break
+                if z < 0.0 or z > hitbuf[u, i, 4]:
+                    continue
+                t_hit = t
+                cls = CLASS_POST if hitbuf[u, i, 1] == KIND_POST else CLASS_TRUNK
+                break
+            if cls == CLASS_NONE and t_ground < math.inf:
+                t_hit = t_ground
+                cls = CLASS_GROUND
+            zc = t_hit / hlen[v, u]
+            if zc > z_clip:
+                depth[v, u] = math.inf
+                klass[v, u] = CLASS_NONE
+            else:
+                depth[v, u] = zc
+                klass[v, u] = cls
+
+
+@nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
+def finish_cloud(depth: np.ndarray, klass: np.ndarray, v0: int, v1: int, xn: np.ndarray, yn: np.ndarray,
+                 min_z: float, max_z: float, sigma_coef: float, fb: float, p_drop: float, far_drop: float,
+                 p_speckle: float, p_float: float, normal_tab: np.ndarray, uniform_tab: np.ndarray,
+                 offsets: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Noise, dropouts and artefacts from lookup tables, then the organized cloud ``out`` (H, W, 3) float32.
+
+    ``sigma = sigma_coef z^2``; a pixel drops with probability
+    ``p_drop + far_drop (z / max_z)^2``; ``p_speckle`` of the pixels get a
+    random depth in [min_z, max_z]; ``p_float`` of the post pixels get a
+    stereo mismatch of a few pixels of disparity (repetitive pattern).
+    """
+    h = depth.shape[0]
+    w = depth.shape[1]
+    mask = normal_tab.shape[0] - 1
+    nan = np.float32(np.nan)
+    for v in range(h):
+        inside = v0 <= v < v1
+        for u in range(w):
+            if not inside:
+                out[v, u, 0] = nan
+                out[v, u, 1] = nan
+                out[v, u, 2] = nan
+                continue
+            z = depth[v, u]
+            p = v * w + u
+            ok = min_z <= z <= max_z
+            if ok:
+                r1 = uniform_tab[(offsets[1] + p * offsets[4]) & mask]
+                zf = z / max_z
+                if r1 < p_drop + far_drop * zf * zf:
+                    ok = False
+            if ok:
+                z = z + sigma_coef * z * z * normal_tab[(offsets[0] + p * offsets[4]) & mask]
+                r2 = uniform_tab[(offsets[2] + p * offsets[4]) & mask]
+                if r2 < p_speckle:
+                    z = min_z + (max_z - min_z) * uniform_tab[(offsets[3] + p * offsets[4]) & mask]
+                elif klass[v, u] == CLASS_POST and r2 < p_speckle + p_float:
+                    shift = 8.0 + 16.0 * uniform_tab[(offsets[3] + p * offsets[4]) & mask]
+                    z = fb / (fb / z + shift)
+                if z < min_z:
+                    ok = False
+            if ok:
+                out[v, u, 0] = np.float32(z * xn[u])
+                out[v, u, 1] = np.float32(z * yn[v])
+                out[v, u, 2] = np.float32(z)
+            else:
+                out[v, u, 0] = nan
+                out[v, u, 1] = nan
+                out[v, u, 2] = nan
+
+
+@nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
+def cast_beams(px: float, py: float, height: float, angles_world: np.ndarray, t_max: float, segs: np.ndarray,
+               circles: np.ndarray, texture: np.ndarray, cell_inv: float, out: np.ndarray) -> None:  # pragma: no cover
+    """Horizontal laser beams at ``height``: range of the first hit per beam (inf for none)."""
+    hits = np.empty((1, MAX_HITS, HIT_FIELDS))
+    for b in range(angles_world.shape[0]):
+        a = angles_world[b]
+        n = cast_2d(px, py, math.cos(a), math.sin(a), t_max, segs, circles, hits, 0)
+        t, _ = resolve(hits, 0, n, height, 0.0, texture, cell_inv, math.inf)
+        out[b] = t

@@ -1,0 +1,72 @@
+"""A 2D laser scanner like the thesis's Gazebo hokuyo (Appendix A: 720 beams over 180 degrees).
+
+``Lidar.scan(world, pose, rng)`` returns the ranges (m) of one scan in the
+order of a ROS ``LaserScan`` (from ``angle_min`` counter-clockwise), ``inf``
+where a beam hits nothing within ``range_max_m``.  The beams are horizontal
+at ``height_m`` above the ground and hit the canopy (where it has leaves at
+that height, with the same leaf texture and holes the camera sees), posts
+and trunks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vinerow.errors import ConfigError
+from vinerow.records import FloatArray, Pose2D
+from vinerow.sim import _raycast
+from vinerow.sim.camera import world_segments
+from vinerow.sim.world import World
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """Defaults from the thesis's m2wr.gazebo hokuyo plugin (Appendix A)."""
+
+    beams: int = 720  # A: <samples>720</samples>
+    angle_min_rad: float = -math.pi / 2  # A: min_angle -1.570796
+    angle_max_rad: float = math.pi / 2  # A: max_angle 1.570796
+    range_min_m: float = 0.10  # A: <min>0.10</min>
+    range_max_m: float = 30.0  # A: <max>30.0</max>
+    noise_std_m: float = 0.01  # A: gaussian noise stddev 0.01
+    rate_hz: float = 40.0  # A: <update_rate>40</update_rate>
+    x_m: float = 0.0  # laser position in base_link
+    y_m: float = 0.0
+    height_m: float = 0.8  # above ground: at canopy height (vinerow's choice; the thesis world has walls)
+
+    def __post_init__(self) -> None:
+        if self.beams < 1:
+            raise ConfigError(f"LidarConfig.beams must be >= 1, got {self.beams}")
+        if not self.angle_min_rad < self.angle_max_rad:
+            raise ConfigError("LidarConfig.angle_min_rad must be below angle_max_rad")
+        if not 0 <= self.range_min_m < self.range_max_m:
+            raise ConfigError("LidarConfig ranges must satisfy 0 <= range_min_m < range_max_m")
+        if self.noise_std_m < 0 or self.rate_hz <= 0 or self.height_m <= 0:
+            raise ConfigError("LidarConfig.noise_std_m must be >= 0, rate_hz and height_m positive")
+
+    @property
+    def angles_rad(self) -> FloatArray:
+        return np.linspace(self.angle_min_rad, self.angle_max_rad, self.beams)
+
+
+class Lidar:
+    def __init__(self, config: LidarConfig = LidarConfig()) -> None:
+        self.config = config
+        self._angles = config.angles_rad
+
+    def scan(self, world: World, pose: Pose2D, rng: np.random.Generator | None = None) -> FloatArray:
+        cfg = self.config
+        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+        px = pose.x_m + c * cfg.x_m - s * cfg.y_m
+        py = pose.y_m + s * cfg.x_m + c * cfg.y_m
+        segs, circles = world_segments(world)
+        out = np.empty(cfg.beams)
+        _raycast.cast_beams(px, py, cfg.height_m, np.ascontiguousarray(self._angles + pose.yaw_rad),
+                            cfg.range_max_m, segs, circles, world.texture, 1.0 / world.texture_cell_m, out)
+        if rng is not None and cfg.noise_std_m > 0:
+            out = out + rng.normal(0.0, cfg.noise_std_m, size=out.shape)
+        out[(out < cfg.range_min_m) | (out > cfg.range_max_m)] = math.inf
+        return out

@@ -1,0 +1,671 @@
+"""The simulated vineyard block: rows, canopy walls, posts, trunks, ground, headlands and soil regions.
+
+A world is described by a :class:`WorldSpec` (what a user writes as JSON, see
+``docs/world-format.md``) and built into a :class:`World`: per row a
+centreline resampled every ``station_m`` metres, the two canopy faces as
+polylines in the world frame (x, y; z up; the ground is ``z = 0``), the canopy
+bottom and top heights at each station, gap flags, posts and vine trunks.
+Everything random (canopy thickness and height along the row, leaf texture,
+holes) comes from ``numpy.random.default_rng`` seeded with the world's seed,
+so the same file gives the same world.
+
+Face names: walking along a row's centreline from its first to its last
+point, the ``left`` face is on the left (``+normal``) and the ``right`` face
+on the right.  A right-looking camera follows the ``left`` face driving
+forwards along the row (start to end) and the ``right`` face driving
+backwards (end to start).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vinerow.errors import InvalidWorld
+from vinerow.records import FloatArray, Pose2D
+
+FORMAT_NAME = "vinerow-world"
+FORMAT_VERSION = 1
+FACE_SIDES = ("left", "right")
+# "firm" is rigid ground (no sinkage, no slip model); every other soil name must be in
+# vinerow.terramechanics.soils (e.g. "dry sand", "sandy loam", "lean clay").
+FIRM = "firm"
+
+
+# --- specification (what a JSON world file holds) ----------------------------------------------
+
+
+@dataclass(frozen=True)
+class CanopySpec:
+    """Canopy wall dimensions: each value is drawn smoothly along the row between (min, max)."""
+
+    thickness_m: tuple[float, float] = (0.3, 0.6)  # issue 3: random thickness about 0.3 to 0.6 m
+    bottom_m: tuple[float, float] = (0.45, 0.6)  # height of the lowest leaves (trunk zone below)
+    top_m: tuple[float, float] = (1.7, 2.0)  # height of the canopy top
+    correlation_m: float = 4.0  # shortest wavelength of the smooth thickness/height variation
+    porosity: float = 0.08  # fraction of the face where the view goes into or through the canopy
+    relief_m: float = 0.015  # standard deviation of the leaf surface about the face (m)
+    station_m: float = 0.1  # resampling step of the faces along the row
+
+
+@dataclass(frozen=True)
+class PostSpec:
+    """Trellis posts on the row centreline and vine trunks between them."""
+
+    spacing_m: float = 5.0  # posts every 5 m (issue 3)
+    radius_m: float = 0.04
+    height_m: float = 2.1
+    vine_spacing_m: float = 1.0  # trunks every metre; 0 for none
+    trunk_radius_m: float = 0.03
+
+
+@dataclass(frozen=True)
+class SoilRegion:
+    """A polygon (world x, y in metres) of a named soil; later regions win over earlier ones."""
+
+    soil: str
+    polygon: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class RowSpec:
+    """One vine row: a centreline polyline and the gaps (missing vines) as arc-length intervals."""
+
+    name: str
+    centerline: tuple[tuple[float, float], ...]
+    gaps: tuple[tuple[float, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class FollowSpec:
+    """Which canopy face the robot follows, at which distance of base_link from the face."""
+
+    row: int = 0
+    face: str = "left"
+    distance_m: float = 0.6  # B.4 d_des
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    seed: int
+    rows: tuple[RowSpec, ...]
+    canopy: CanopySpec = field(default_factory=CanopySpec)
+    posts: PostSpec = field(default_factory=PostSpec)
+    soil: str = "firm"
+    soil_regions: tuple[SoilRegion, ...] = ()
+    headland_m: float = 6.0
+    follow: FollowSpec = field(default_factory=FollowSpec)
+    name: str = "world"
+
+
+# --- geometry helpers ---------------------------------------------------------------------------
+
+
+def _seg_intersect(p1: FloatArray, p2: FloatArray, q1: FloatArray, q2: FloatArray) -> bool:
+    """Proper or touching intersection of segments p1p2 and q1q2."""
+
+    def orient(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
+        return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
+    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
+    return (d1 * d2 <= 0.0) and (d3 * d4 <= 0.0) and not (d1 == d2 == 0.0)
+
+
+def polyline_self_crosses(points: FloatArray) -> bool:
+    """True if two non-adjacent segments of the polyline intersect."""
+    n = len(points) - 1
+    for i in range(n):
+        for j in range(i + 2, n):
+            if _seg_intersect(points[i], points[i + 1], points[j], points[j + 1]):
+                return True
+    return False
+
+
+def polylines_cross(a: FloatArray, b: FloatArray) -> bool:
+    for i in range(len(a) - 1):
+        for j in range(len(b) - 1):
+            if _seg_intersect(a[i], a[i + 1], b[j], b[j + 1]):
+                return True
+    return False
+
+
+def arc_length(points: FloatArray) -> FloatArray:
+    seg = np.hypot(*np.diff(points, axis=0).T)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def resample(points: FloatArray, step_m: float) -> tuple[FloatArray, FloatArray]:
+    """Points every ``step_m`` along a polyline (last point included) and their arc lengths."""
+    s = arc_length(points)
+    n = max(2, math.ceil(s[-1] / step_m) + 1)
+    s_new = np.linspace(0.0, s[-1], n)
+    x = np.interp(s_new, s, points[:, 0])
+    y = np.interp(s_new, s, points[:, 1])
+    return np.column_stack([x, y]), s_new
+
+
+def _smooth_profile(rng: np.random.Generator, s: FloatArray, lo: float, hi: float, wavelength_m: float) -> FloatArray:
+    """A smooth random profile along ``s`` spanning about [lo, hi]: a few sinusoids of wavelength >= wavelength_m."""
+    if hi <= lo:
+        return np.full_like(s, lo)
+    acc = np.zeros_like(s)
+    for k in range(4):
+        lam = wavelength_m * (1.0 + 1.7 * k + rng.uniform(0.0, 1.0))
+        acc += rng.uniform(0.5, 1.0) * np.sin(2.0 * math.pi * s / lam + rng.uniform(0.0, 2.0 * math.pi))
+    amp = float(np.max(np.abs(acc))) or 1.0
+    return lo + (hi - lo) * 0.5 * (1.0 + acc / amp)
+
+
+def point_in_polygon(x: float, y: float, poly: FloatArray) -> bool:
+    inside = False
+    n = len(poly)
+    j = n - 1
+    for i in range(n):
+        xi, yi = poly[i]
+        xj, yj = poly[j]
+        if (yi > y) != (yj > y) and x < (xj - xi) * (y - yi) / (yj - yi) + xi:
+            inside = not inside
+        j = i
+    return inside
+
+
+# --- the built world ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Face:
+    """One canopy face of one row: a polyline in the world frame with the canopy's extent at each station.
+
+    ``outward`` is the unit normal pointing out of the canopy at each station;
+    ``present[i]`` says whether the segment between station i and i+1 has vines
+    (False in gaps).
+    """
+
+    row: int
+    side: str
+    xy: FloatArray  # (N, 2) face polyline, world frame
+    s_m: FloatArray  # (N,) arc length along the row centreline at each station
+    outward: FloatArray  # (N, 2)
+    thickness_m: FloatArray  # (N,) canopy thickness (distance to the opposite face)
+    bottom_m: FloatArray  # (N,)
+    top_m: FloatArray  # (N,)
+    present: NDArray[np.bool_]  # (N-1,)
+
+    @property
+    def name(self) -> str:
+        return f"row{self.row}.{self.side}"
+
+
+@dataclass
+class World:
+    """A built vineyard: faces, posts, trunks and the texture the camera sees; build with :meth:`from_spec`."""
+
+    spec: WorldSpec
+    faces: list[Face]
+    posts: FloatArray  # (P, 4): x, y, radius, height
+    centerlines: list[FloatArray]  # per row (N, 2) resampled centreline
+    row_s: list[FloatArray]  # per row (N,) arc length
+    texture: NDArray[np.float32]  # (F, TH, TW) depth offset into the canopy (m) per face, tiled
+    texture_cell_m: float
+    bounds: tuple[float, float, float, float]  # x_min, x_max, y_min, y_max incl. headlands
+
+    @classmethod
+    def from_spec(cls, spec: WorldSpec) -> World:
+        validate_spec(spec)
+        c = spec.canopy
+        faces: list[Face] = []
+        centerlines: list[FloatArray] = []
+        row_s: list[FloatArray] = []
+        posts: list[tuple[float, float, float, float]] = []
+        for r, row in enumerate(spec.rows):
+            pts = np.asarray(row.centerline, dtype=np.float64)
+            cl, s = resample(pts, c.station_m)
+            centerlines.append(cl)
+            row_s.append(s)
+            tangent = np.gradient(cl, axis=0)
+            tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+            normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+            rng = np.random.default_rng([spec.seed, r])
+            # each face's offset from the centreline varies on its own within half the thickness range
+            half_lo, half_hi = 0.5 * c.thickness_m[0], 0.5 * c.thickness_m[1]
+            off_left = _smooth_profile(rng, s, half_lo, half_hi, c.correlation_m)
+            off_right = _smooth_profile(rng, s, half_lo, half_hi, c.correlation_m)
+            thick = off_left + off_right
+            bottom = _smooth_profile(rng, s, c.bottom_m[0], c.bottom_m[1], c.correlation_m)
+            top = _smooth_profile(rng, s, c.top_m[0], c.top_m[1], c.correlation_m)
+            mid = 0.5 * (s[1:] + s[:-1])
+            present = np.ones(len(s) - 1, dtype=bool)
+            for g0, g1 in row.gaps:
+                present &= ~((mid >= g0) & (mid <= g1))
+            left = cl + normal * off_left[:, None]
+            right = cl - normal * off_right[:, None]
+            faces.append(Face(r, "left", left, s, normal.copy(), thick, bottom, top, present))
+            faces.append(Face(r, "right", right, s, -normal, thick, bottom, top, present.copy()))
+            p = spec.posts
+            for sp in np.arange(0.0, s[-1] + 1e-9, p.spacing_m):
+                x, y = np.interp(sp, s, cl[:, 0]), np.interp(sp, s, cl[:, 1])
+                posts.append((float(x), float(y), p.radius_m, p.height_m))
+            if p.vine_spacing_m > 0:
+                for sv in np.arange(p.vine_spacing_m * 0.5, s[-1], p.vine_spacing_m):
+                    if any(g0 <= sv <= g1 for g0, g1 in row.gaps):
+                        continue
+                    if np.min(np.abs(sv - np.arange(0.0, s[-1] + 1e-9, p.spacing_m))) < 2 * p.radius_m:
+                        continue
+                    x, y = np.interp(sv, s, cl[:, 0]), np.interp(sv, s, cl[:, 1])
+                    b = float(np.interp(sv, s, bottom))
+                    posts.append((float(x), float(y), p.trunk_radius_m, b + 0.05))
+        texture, cell = _make_texture(spec, len(faces))
+        allpts = np.concatenate(centerlines)
+        h = spec.headland_m
+        bounds = (
+            float(allpts[:, 0].min() - h),
+            float(allpts[:, 0].max() + h),
+            float(allpts[:, 1].min() - h),
+            float(allpts[:, 1].max() + h),
+        )
+        return cls(spec, faces, np.asarray(posts, dtype=np.float64).reshape(-1, 4), centerlines, row_s,
+                   texture, cell, bounds)
+
+    # --- queries -------------------------------------------------------------------------------
+
+    def face(self, row: int, side: str) -> Face:
+        for f in self.faces:
+            if f.row == row and f.side == side:
+                return f
+        raise InvalidWorld(f"follow: no face {side!r} on row {row}")
+
+    @property
+    def followed_face(self) -> Face:
+        return self.face(self.spec.follow.row, self.spec.follow.face)
+
+    def soil_at(self, x_m: float, y_m: float) -> str:
+        """Name of the soil under a world point (the last soil region containing it, else the default)."""
+        name = self.spec.soil
+        for region in self.spec.soil_regions:
+            if point_in_polygon(x_m, y_m, np.asarray(region.polygon, dtype=np.float64)):
+                name = region.soil
+        return name
+
+    def start_pose(self, follow: FollowSpec | None = None, along_m: float = 0.5) -> Pose2D:
+        """A pose at the followed distance from the face, ``along_m`` into the row, facing along it."""
+        f = follow or self.spec.follow
+        face = self.face(f.row, f.face)
+        forward = f.face == "left"
+        s = face.s_m
+        s_target = along_m if forward else s[-1] - along_m
+        x, y = np.interp(s_target, s, face.xy[:, 0]), np.interp(s_target, s, face.xy[:, 1])
+        nx, ny = np.interp(s_target, s, face.outward[:, 0]), np.interp(s_target, s, face.outward[:, 1])
+        norm = math.hypot(nx, ny)
+        nx, ny = nx / norm, ny / norm
+        # robot on the outward side; camera (right side) facing the face
+        px, py = x + nx * f.distance_m, y + ny * f.distance_m
+        yaw = math.atan2(-nx, ny)  # the robot's right, (sin yaw, -cos yaw), points at the face (-outward)
+        return Pose2D(float(px), float(py), yaw)
+
+
+def _make_texture(spec: WorldSpec, n_faces: int) -> tuple[NDArray[np.float32], float]:
+    """Leaf surface relief and holes: depth offset (m) behind the face, per face, tiled 10.24 m x 2.56 m."""
+    cell = 0.02
+    th, tw = 128, 512
+    rng = np.random.default_rng([spec.seed, 1_000_003])
+    c = spec.canopy
+    tex = np.empty((n_faces, th, tw), dtype=np.float32)
+    for f in range(n_faces):
+        relief = rng.normal(0.0, c.relief_m, size=(th // 2, tw // 2))
+        relief = np.repeat(np.repeat(relief, 2, axis=0), 2, axis=1)
+        # holes come in leaf-sized blobs (about 8 cm)
+        hole = rng.uniform(size=(th // 4, tw // 4)) < c.porosity
+        hole = np.repeat(np.repeat(hole, 4, axis=0), 4, axis=1)
+        depth = rng.uniform(0.05, 1.0, size=(th // 4, tw // 4))
+        depth = np.repeat(np.repeat(depth, 4, axis=0), 4, axis=1)
+        tex[f] = np.where(hole, depth, relief).astype(np.float32)
+    return tex, cell
+
+
+# --- validation ---------------------------------------------------------------------------------
+
+
+def _known_soil(name: str) -> bool:
+    if name == FIRM:
+        return True
+    from vinerow.errors import SoilError
+    from vinerow.terramechanics.soils import get_soil
+
+    try:
+        get_soil(name)
+    except SoilError:
+        return False
+    return True
+
+
+def _check_range(value: tuple[float, float], name: str, positive: bool = True) -> None:
+    lo, hi = value
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise InvalidWorld(f"{name} must be finite, got {value!r}")
+    if positive and lo < 0:
+        raise InvalidWorld(f"{name} must not be negative, got {value!r}")
+    if lo > hi:
+        raise InvalidWorld(f"{name} must be (min, max) with min <= max, got {value!r}")
+
+
+def _check_pos(value: float, name: str, allow_zero: bool = False) -> None:
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        raise InvalidWorld(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {value!r}")
+
+
+def validate_spec(spec: WorldSpec) -> None:
+    """Raise :class:`InvalidWorld` naming the field if the world is impossible."""
+    if not spec.rows:
+        raise InvalidWorld("rows: a world needs at least one row")
+    c = spec.canopy
+    _check_range(c.thickness_m, "canopy.thickness_m")
+    if c.thickness_m[0] <= 0:
+        raise InvalidWorld(f"canopy.thickness_m must be positive, got {c.thickness_m!r}")
+    _check_range(c.bottom_m, "canopy.bottom_m")
+    _check_range(c.top_m, "canopy.top_m")
+    if c.top_m[0] <= c.bottom_m[1]:
+        raise InvalidWorld(f"canopy.top_m {c.top_m!r} must lie above canopy.bottom_m {c.bottom_m!r}")
+    _check_pos(c.correlation_m, "canopy.correlation_m")
+    if not 0.0 <= c.porosity < 1.0:
+        raise InvalidWorld(f"canopy.porosity must be in [0, 1), got {c.porosity!r}")
+    _check_pos(c.relief_m, "canopy.relief_m", allow_zero=True)
+    _check_pos(c.station_m, "canopy.station_m")
+    p = spec.posts
+    _check_pos(p.spacing_m, "posts.spacing_m")
+    _check_pos(p.radius_m, "posts.radius_m")
+    _check_pos(p.height_m, "posts.height_m")
+    _check_pos(p.vine_spacing_m, "posts.vine_spacing_m", allow_zero=True)
+    _check_pos(p.trunk_radius_m, "posts.trunk_radius_m")
+    _check_pos(spec.headland_m, "headland_m", allow_zero=True)
+    if not _known_soil(spec.soil):
+        raise InvalidWorld(f"soil: unknown soil name {spec.soil!r}")
+    for i, region in enumerate(spec.soil_regions):
+        if not _known_soil(region.soil):
+            raise InvalidWorld(f"soil_regions[{i}].soil: unknown soil name {region.soil!r}")
+        poly = np.asarray(region.polygon, dtype=np.float64)
+        if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3 or not np.all(np.isfinite(poly)):
+            raise InvalidWorld(f"soil_regions[{i}].polygon must be at least three finite [x, y] points")
+    lines = []
+    for r, row in enumerate(spec.rows):
+        pts = np.asarray(row.centerline, dtype=np.float64)
+        where = f"rows[{r}].centerline"
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
+            raise InvalidWorld(f"{where} must be a list of at least two [x, y] points")
+        if not np.all(np.isfinite(pts)):
+            raise InvalidWorld(f"{where} must hold finite numbers")
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        if np.any(seg <= 1e-9):
+            raise InvalidWorld(f"{where} has repeated consecutive points")
+        if polyline_self_crosses(pts):
+            raise InvalidWorld(f"{where} crosses itself")
+        length = float(seg.sum())
+        if length < 2 * c.station_m:
+            raise InvalidWorld(f"{where} is too short ({length:.3f} m)")
+        for g, (g0, g1) in enumerate(row.gaps):
+            if not (math.isfinite(g0) and math.isfinite(g1)) or g0 < 0 or g1 <= g0 or g1 > length:
+                raise InvalidWorld(f"rows[{r}].gaps[{g}] must be 0 <= start < end <= row length {length:.2f}, "
+                                   f"got {[g0, g1]!r}")
+        lines.append(pts)
+    for a in range(len(lines)):
+        for b in range(a + 1, len(lines)):
+            if polylines_cross(lines[a], lines[b]):
+                raise InvalidWorld(f"rows[{a}].centerline and rows[{b}].centerline cross")
+    f = spec.follow
+    if not 0 <= f.row < len(spec.rows):
+        raise InvalidWorld(f"follow.row must index a row (0..{len(spec.rows) - 1}), got {f.row!r}")
+    if f.face not in FACE_SIDES:
+        raise InvalidWorld(f"follow.face must be 'left' or 'right', got {f.face!r}")
+    _check_pos(f.distance_m, "follow.distance_m")
+
+
+# --- JSON ---------------------------------------------------------------------------------------
+
+
+def _get(obj: Mapping[str, Any], key: str, where: str, required: bool = True, default: Any = None) -> Any:
+    if key not in obj:
+        if required:
+            raise InvalidWorld(f"{where}{key}: missing field")
+        return default
+    return obj[key]
+
+
+def _num(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InvalidWorld(f"{name} must be a number, got {value!r}")
+    return float(value)
+
+
+def _pair(value: Any, name: str) -> tuple[float, float]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return (float(value), float(value))
+    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
+        raise InvalidWorld(f"{name} must be a number or a [min, max] pair, got {value!r}")
+    return (_num(value[0], name), _num(value[1], name))
+
+
+def _points(value: Any, name: str) -> tuple[tuple[float, float], ...]:
+    if not isinstance(value, Sequence) or isinstance(value, str):
+        raise InvalidWorld(f"{name} must be a list of [x, y] points")
+    out = []
+    for i, p in enumerate(value):
+        if not isinstance(p, Sequence) or isinstance(p, str) or len(p) != 2:
+            raise InvalidWorld(f"{name}[{i}] must be an [x, y] pair, got {p!r}")
+        out.append((_num(p[0], f"{name}[{i}]"), _num(p[1], f"{name}[{i}]")))
+    return tuple(out)
+
+
+def _section(obj: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    value = obj.get(key, {})
+    if not isinstance(value, Mapping):
+        raise InvalidWorld(f"{key} must be an object")
+    return value
+
+
+def spec_from_dict(obj: Any) -> WorldSpec:
+    """Parse and validate a world description (the JSON object of docs/world-format.md)."""
+    if not isinstance(obj, Mapping):
+        raise InvalidWorld("a world file must hold one JSON object")
+    fmt = obj.get("format", FORMAT_NAME)
+    if fmt != FORMAT_NAME:
+        raise InvalidWorld(f"format must be {FORMAT_NAME!r}, got {fmt!r}")
+    version = _get(obj, "version", "")
+    if version != FORMAT_VERSION:
+        raise InvalidWorld(f"version: unsupported world format version {version!r} (expected {FORMAT_VERSION})")
+    seed = _get(obj, "seed", "")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InvalidWorld(f"seed must be a non-negative integer, got {seed!r}")
+    rows_raw = _get(obj, "rows", "")
+    if not isinstance(rows_raw, list):
+        raise InvalidWorld("rows must be a list of row objects")
+    rows = []
+    for r, row in enumerate(rows_raw):
+        where = f"rows[{r}]."
+        if not isinstance(row, Mapping):
+            raise InvalidWorld(f"rows[{r}] must be an object")
+        name = str(row.get("name", f"row{r}"))
+        centerline = _points(_get(row, "centerline", where), f"rows[{r}].centerline")
+        gaps = tuple(_pair(g, f"rows[{r}].gaps[{i}]") for i, g in enumerate(row.get("gaps", [])))
+        rows.append(RowSpec(name, centerline, gaps))
+    d = CanopySpec()
+    c = _section(obj, "canopy")
+    canopy = CanopySpec(
+        thickness_m=_pair(c.get("thickness_m", d.thickness_m), "canopy.thickness_m"),
+        bottom_m=_pair(c.get("bottom_m", d.bottom_m), "canopy.bottom_m"),
+        top_m=_pair(c.get("top_m", d.top_m), "canopy.top_m"),
+        correlation_m=_num(c.get("correlation_m", d.correlation_m), "canopy.correlation_m"),
+        porosity=_num(c.get("porosity", d.porosity), "canopy.porosity"),
+        relief_m=_num(c.get("relief_m", d.relief_m), "canopy.relief_m"),
+        station_m=_num(c.get("station_m", d.station_m), "canopy.station_m"),
+    )
+    dp = PostSpec()
+    p = _section(obj, "posts")
+    posts = PostSpec(**{k: _num(p.get(k, getattr(dp, k)), f"posts.{k}") for k in
+                        ("spacing_m", "radius_m", "height_m", "vine_spacing_m", "trunk_radius_m")})
+    g = _section(obj, "ground")
+    soil = g.get("soil", "firm")
+    if not isinstance(soil, str):
+        raise InvalidWorld(f"ground.soil must be a soil name, got {soil!r}")
+    regions = []
+    for i, reg in enumerate(g.get("soil_regions", [])):
+        if not isinstance(reg, Mapping):
+            raise InvalidWorld(f"ground.soil_regions[{i}] must be an object")
+        name = _get(reg, "soil", f"ground.soil_regions[{i}].")
+        if not isinstance(name, str):
+            raise InvalidWorld(f"ground.soil_regions[{i}].soil must be a soil name")
+        regions.append(SoilRegion(name, _points(_get(reg, "polygon", f"ground.soil_regions[{i}]."),
+                                                f"ground.soil_regions[{i}].polygon")))
+    fo = _section(obj, "follow")
+    df = FollowSpec()
+    row_idx = fo.get("row", df.row)
+    if isinstance(row_idx, bool) or not isinstance(row_idx, int):
+        raise InvalidWorld(f"follow.row must be an integer, got {row_idx!r}")
+    follow = FollowSpec(row=row_idx, face=str(fo.get("face", df.face)),
+                        distance_m=_num(fo.get("distance_m", df.distance_m), "follow.distance_m"))
+    spec = WorldSpec(
+        seed=seed,
+        rows=tuple(rows),
+        canopy=canopy,
+        posts=posts,
+        soil=soil,
+        soil_regions=tuple(regions),
+        headland_m=_num(obj.get("headland_m", 6.0), "headland_m"),
+        follow=follow,
+        name=str(obj.get("name", "world")),
+    )
+    try:
+        validate_spec(spec)
+    except InvalidWorld as exc:
+        # name the field with the ground. prefix the file uses
+        msg = str(exc)
+        if msg.startswith("soil_regions") or msg.startswith("soil:"):
+            msg = "ground." + msg
+        raise InvalidWorld(msg) from None
+    return spec
+
+
+def spec_to_dict(spec: WorldSpec) -> dict[str, Any]:
+    c, p, f = spec.canopy, spec.posts, spec.follow
+    return {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "name": spec.name,
+        "seed": spec.seed,
+        "rows": [
+            {"name": r.name, "centerline": [list(pt) for pt in r.centerline], "gaps": [list(g) for g in r.gaps]}
+            for r in spec.rows
+        ],
+        "canopy": {
+            "thickness_m": list(c.thickness_m),
+            "bottom_m": list(c.bottom_m),
+            "top_m": list(c.top_m),
+            "correlation_m": c.correlation_m,
+            "porosity": c.porosity,
+            "relief_m": c.relief_m,
+            "station_m": c.station_m,
+        },
+        "posts": {
+            "spacing_m": p.spacing_m,
+            "radius_m": p.radius_m,
+            "height_m": p.height_m,
+            "vine_spacing_m": p.vine_spacing_m,
+            "trunk_radius_m": p.trunk_radius_m,
+        },
+        "ground": {
+            "soil": spec.soil,
+            "soil_regions": [{"soil": r.soil, "polygon": [list(pt) for pt in r.polygon]} for r in spec.soil_regions],
+        },
+        "headland_m": spec.headland_m,
+        "follow": {"row": f.row, "face": f.face, "distance_m": f.distance_m},
+    }
+
+
+def world_to_json(world: World) -> dict[str, Any]:
+    """The world's spec plus what was built from it: each canopy face polyline and the followed face.
+
+    The ``faces`` and ``followed`` keys are output only; :func:`load_world` ignores them.
+    """
+    out = spec_to_dict(world.spec)
+    out["faces"] = [
+        {
+            "name": f.name,
+            "row": f.row,
+            "side": f.side,
+            "polyline": np.round(f.xy, 4).tolist(),
+            "s_m": np.round(f.s_m, 4).tolist(),
+            "bottom_m": np.round(f.bottom_m, 4).tolist(),
+            "top_m": np.round(f.top_m, 4).tolist(),
+            "present": f.present.tolist(),
+        }
+        for f in world.faces
+    ]
+    fo = world.spec.follow
+    out["followed"] = {
+        "face": world.followed_face.name,
+        "row": fo.row,
+        "side": fo.face,
+        "distance_m": fo.distance_m,
+        "direction": "start_to_end" if fo.face == "left" else "end_to_start",
+    }
+    out["posts_xy_r_h"] = np.round(world.posts, 4).tolist()
+    return out
+
+
+def load_world(path: str | Path) -> World:
+    """Read, validate and build a world file (JSON)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InvalidWorld(f"cannot read world file {p}: {exc.strerror}") from None
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InvalidWorld(f"{p} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+    return World.from_spec(spec_from_dict(obj))
+
+
+# --- generators ---------------------------------------------------------------------------------
+
+
+def block_spec(
+    seed: int = 0,
+    rows: int = 4,
+    spacing_m: float = 2.5,
+    length_m: float = 30.0,
+    curvature_m: float = 0.0,
+    gaps: Sequence[Sequence[tuple[float, float]]] | None = None,
+    canopy: CanopySpec | None = None,
+    follow: FollowSpec | None = None,
+    soil: str = "firm",
+    name: str = "block",
+) -> WorldSpec:
+    """A block of parallel rows along +x, ``spacing_m`` apart in y (row 0 at y = 0).
+
+    ``curvature_m`` bends every row sideways by that amplitude (half a sine
+    over the row length; 0 for straight rows).
+    """
+    if rows < 1:
+        raise InvalidWorld(f"rows must be >= 1, got {rows}")
+    for value, nm in ((spacing_m, "spacing_m"), (length_m, "length_m")):
+        _check_pos(value, nm)
+    specs = []
+    n = max(2, int(length_m / 0.5) + 1) if curvature_m else 2
+    x = np.linspace(0.0, length_m, n)
+    bend = curvature_m * np.sin(math.pi * x / length_m) if curvature_m else np.zeros_like(x)
+    for r in range(rows):
+        pts = tuple((float(xi), float(r * spacing_m + bi)) for xi, bi in zip(x, bend, strict=True))
+        row_gaps = tuple(tuple(g) for g in gaps[r]) if gaps is not None and r < len(gaps) else ()
+        specs.append(RowSpec(f"row{r}", pts, row_gaps))  # type: ignore[arg-type]
+    return WorldSpec(seed=seed, rows=tuple(specs), canopy=canopy or CanopySpec(), soil=soil,
+                     follow=follow or FollowSpec(), name=name)
+
+
+SoilLookup = Callable[[float, float], str]
