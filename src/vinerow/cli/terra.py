@@ -1,0 +1,157 @@
+"""``vinerow terra``: sinkage, drawbar pull and driving torque of a rigid wheel on soft soil."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from vinerow.cli._common import finite_float, print_json
+from vinerow.errors import ConfigError, InputError, SoilError
+
+DESCRIPTION = """\
+Steady-state Wong-Reece model of a driven rigid wheel on deformable soil (thesis chapter 2.2.2):
+solve the sinkage for the wheel load, then integrate normal and shear stress over the contact
+for the drawbar pull and the driving torque at the given slip (s = 1 - v/(r omega) driving,
+s = r omega/v - 1 braking, in [-1, 1]).  Pick a table soil with --soil (Wong's Bekker
+parameters) or give your own with --soil-params n,kc,kphi,c,phi_deg,K in the units
+kc kN/m^(n+1), kphi kN/m^(n+2), c kPa, phi degrees, K metres.  --plot FILE draws drawbar pull,
+torque and sinkage against slip from 0 to 0.6 (PNG, PDF or SVG by extension)."""
+
+EPILOG = """\
+example:
+  vinerow terra --soil "sandy loam" --radius 0.13 --width 0.08 --load 147 --slip 0.2 --json
+  vinerow terra --soil-params 0.7,5.27,1515.04,1.72,29,0.025 --radius 0.13 --width 0.2 --load 147 --slip 0.2"""
+
+
+def register(subparsers: Any) -> None:
+    from vinerow.terramechanics.soils import SOILS
+
+    p = subparsers.add_parser(
+        "terra",
+        help="wheel-soil model: sinkage, drawbar pull and torque of a rigid wheel",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    soil = p.add_mutually_exclusive_group(required=True)
+    soil.add_argument("--soil", metavar="NAME", help="table soil: " + ", ".join(repr(k) for k in SOILS))
+    soil.add_argument(
+        "--soil-params",
+        metavar="n,kc,kphi,c,phi_deg,K",
+        help="custom soil: six comma-separated numbers (kN/m^(n+1), kN/m^(n+2), kPa, degrees, m)",
+    )
+    p.add_argument("--density", type=finite_float, default=1600.0, metavar="KG_M3",
+                   help="bulk density of a --soil-params soil, for bulldozing (default 1600)")
+    p.add_argument("--radius", type=finite_float, required=True, metavar="R", help="wheel radius in metres")
+    p.add_argument("--width", type=finite_float, required=True, metavar="B", help="wheel width in metres")
+    p.add_argument("--load", type=finite_float, required=True, metavar="W", help="vertical wheel load in newtons")
+    p.add_argument("--slip", type=finite_float, required=True, metavar="S", help="slip ratio in [-1, 1]")
+    p.add_argument("--slip-angle", type=finite_float, default=0.0, metavar="DEG",
+                   help="slip angle in degrees for the lateral force (default 0)")
+    p.add_argument("--c1", type=finite_float, default=0.4, help="theta_m = (c1 + c2 s) theta_1 (default 0.4)")
+    p.add_argument("--c2", type=finite_float, default=0.15, help="see --c1 (default 0.15)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", type=Path, metavar="FILE", default=None,
+                   help="draw drawbar pull, torque and sinkage against slip 0..0.6 into FILE")
+    p.set_defaults(func=run)
+
+
+def parse_soil_params(text: str, density_kg_m3: float = 1600.0) -> Any:
+    """The Soil of ``n,kc,kphi,c,phi_deg,K``."""
+    from vinerow.terramechanics.soils import Soil
+
+    parts = [t.strip() for t in text.split(",")]
+    if len(parts) != 6:
+        raise SoilError(f"--soil-params needs six comma-separated numbers n,kc,kphi,c,phi_deg,K; got {text!r}")
+    try:
+        values = [float(t) for t in parts]
+    except ValueError:
+        raise SoilError(f"--soil-params must be numbers, got {text!r}") from None
+    n, kc, kphi, c, phi, k = values
+    return Soil.from_params(n, kc, kphi, c, phi, k, density_kg_m3=density_kg_m3)
+
+
+def run(args: argparse.Namespace) -> int:
+    from vinerow.terramechanics.soils import get_soil
+    from vinerow.terramechanics.wheel import WheelModel, wheel_forces
+
+    soil = get_soil(args.soil) if args.soil is not None else parse_soil_params(args.soil_params, args.density)
+    model = WheelModel(c1=args.c1, c2=args.c2)
+    if not abs(args.slip_angle) < 90.0:
+        raise ConfigError(f"--slip-angle must be in (-90, 90) degrees, got {args.slip_angle}")
+    f = wheel_forces(soil, args.radius, args.width, args.load, args.slip, model=model,
+                     slip_angle_rad=math.radians(args.slip_angle))
+    result = {
+        "soil": soil.name,
+        "radius_m": args.radius,
+        "width_m": args.width,
+        "load_N": args.load,
+        "slip": args.slip,
+        "slip_angle_deg": args.slip_angle,
+        "c1": args.c1,
+        "c2": args.c2,
+        "sinkage_m": float(f.sinkage_m),
+        "entry_angle_deg": math.degrees(float(f.entry_angle_rad)),
+        "drawbar_pull_N": float(f.drawbar_pull_n),
+        "torque_Nm": float(f.torque_nm),
+        "lateral_force_N": float(f.lateral_force_n),
+    }
+    if args.plot is not None:
+        result["plot"] = str(plot_slip_curves(args.plot, soil, args.radius, args.width, args.load, model, args.slip))
+    if args.json:
+        print_json(result)
+    else:
+        print(f"soil {soil.name}: wheel r = {args.radius} m, b = {args.width} m, load {args.load} N, slip {args.slip}")
+        sinkage_mm = float(result["sinkage_m"]) * 1000.0  # type: ignore[arg-type]
+        print(f"  sinkage      {sinkage_mm:9.2f} mm   (entry angle {result['entry_angle_deg']:.2f} deg)")
+        print(f"  drawbar pull {result['drawbar_pull_N']:9.2f} N")
+        print(f"  torque       {result['torque_Nm']:9.3f} N m")
+        if args.slip_angle:
+            print(f"  lateral      {result['lateral_force_N']:9.2f} N")
+        if args.plot is not None:
+            print(f"  plot         {result['plot']}")
+    return 0
+
+
+def plot_slip_curves(path: Path, soil: Any, radius_m: float, width_m: float, load_n: float, model: Any,
+                     slip: float | None = None) -> Path:
+    """Drawbar pull, torque and sinkage against slip from 0 to 0.6 into ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from vinerow.terramechanics.wheel import wheel_forces
+
+    if path.exists() and path.is_dir():
+        raise InputError(f"--plot {path} is a folder")
+    if not path.parent.exists():
+        raise InputError(f"--plot {path}: folder {path.parent} does not exist")
+    slips = np.linspace(0.0, 0.6, 61)
+    f = wheel_forces(soil, radius_m, width_m, np.full(slips.shape, float(load_n)), slips, model=model)
+    fig, axes = plt.subplots(3, 1, figsize=(6.4, 7.2), sharex=True)
+    for ax, values, label in zip(
+        axes,
+        (f.drawbar_pull_n, f.torque_nm, f.sinkage_m * 1000.0),
+        ("drawbar pull [N]", "driving torque [N m]", "sinkage [mm]"),
+        strict=True,
+    ):
+        ax.plot(slips, values, lw=1.8)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        if slip is not None and 0.0 <= slip <= 0.6:
+            ax.axvline(slip, color="0.5", ls="--", lw=1)
+    axes[0].axhline(0.0, color="k", lw=0.8)
+    axes[-1].set_xlabel("slip ratio s")
+    axes[0].set_title(f"{soil.name}: r = {radius_m} m, b = {width_m} m, W = {load_n} N")
+    fig.tight_layout()
+    try:
+        fig.savefig(path, dpi=110)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot write --plot {path}: {exc}") from None
+    finally:
+        plt.close(fig)
+    return path
