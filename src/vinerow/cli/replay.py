@@ -1,0 +1,84 @@
+"""``vinerow replay``: run the pipeline over the PointCloud2 frames of a ROS 1 or ROS 2 bag."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from vinerow.cli._common import ensure_out_dir, finite_float, nonnegative_int, positive_float, print_json
+
+DESCRIPTION = """\
+Replay a recorded bag without ROS: read ROS 1 .bag files or ROS 2 bags (a bag folder, or a
+single .db3 or .mcap file), decode each sensor_msgs/PointCloud2 frame, fit the wall plane, run
+the filter and the controller, and write frames.csv (stamp, raw and filtered distance and angle,
+decision), fig_4_7.png (thesis Fig. 4.7) and replay.mcap (open it in Foxglove) into --out.
+Damaged bags are read as far as they go; unreadable frames are counted as skipped."""
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("replay", help="run the pipeline over a recorded ROS 1/ROS 2 bag",
+                              description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("bag", type=Path, metavar="BAG", help=".bag, .db3, .mcap or a ROS 2 bag folder")
+    p.add_argument("--topic", metavar="T", default=None,
+                   help="PointCloud2 topic (default: /LatCam/depth/color/points, or the only cloud topic)")
+    p.add_argument("--out", type=Path, metavar="DIR", default=None,
+                   help="folder for frames.csv, fig_4_7.png and replay.mcap (default: BAG name + _replay)")
+    p.add_argument("--json", action="store_true", help="print a JSON summary with per-frame planes on stdout")
+    p.add_argument("--threshold", type=positive_float, default=0.01, metavar="M",
+                   help="RANSAC inlier distance in metres (thesis B.3: 0.01)")
+    p.add_argument("--no-crop", action="store_true", help="fit the whole cloud (no thesis crop box)")
+    p.add_argument("--crop-z", type=finite_float, nargs=2, metavar=("MIN", "MAX"), default=None,
+                   help="crop box depth interval in metres, camera frame (thesis B.3: 0.1 1.0)")
+    p.add_argument("--crop-y", type=finite_float, nargs=2, metavar=("MIN", "MAX"), default=None,
+                   help="crop box vertical interval in metres, camera frame, y down (thesis B.3: -0.6 0.3)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, metavar="N", help="RANSAC random seed (default 0)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=run)
+
+
+def plane_config_from_args(args: argparse.Namespace) -> Any:
+    """The PlaneConfig of the plane options: exactly ``vinerow plane``'s."""
+    from vinerow.cli.plane import config_from_args
+
+    return config_from_args(args)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from vinerow.io.replay import replay_bag, write_outputs
+
+    config = plane_config_from_args(args)
+    bar: Any = None
+
+    def on_start(report: Any) -> None:
+        nonlocal bar
+        bar = tqdm(total=report.expected, unit="frame", desc=report.topic, file=sys.stderr,
+                   disable=args.no_progress, leave=False)
+
+    def progress(_frame: Any) -> None:
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        result = replay_bag(args.bag, topic=args.topic, plane_config=config, seed=args.seed,
+                            progress=progress, on_start=on_start)
+    finally:
+        if bar is not None:
+            bar.close()
+    out_dir = args.out if args.out is not None else args.bag.parent / f"{args.bag.name.split('.')[0]}_replay"
+    outputs = write_outputs(result, ensure_out_dir(out_dir))
+    summary = result.summary()
+    summary["outputs"] = {"csv": str(outputs.csv), "plot": str(outputs.plot), "mcap": str(outputs.mcap)}
+    if args.json:
+        print_json(summary)
+    else:
+        rep = result.report
+        print(f"{rep.path}: {summary['frames']} frames from {rep.topic} ({rep.storage}), "
+              f"{summary['frames_with_plane']} with a plane, {rep.skipped} skipped, {summary['fps']:.1f} frames/s")
+        for w in rep.warnings[:10]:
+            print(f"  warning: {w}")
+        print(f"wrote {outputs.csv}, {outputs.plot}, {outputs.mcap}")
+    return 0
