@@ -1,0 +1,217 @@
+"""RANSAC plane fit with a least-squares refit, the crop folded in (thesis Appendix B.3, B.2).
+
+The thesis node (B.3) crops the cloud (:mod:`vinerow.perception.crop`) and
+runs PCL's ``SACSegmentation`` (``SACMODEL_PLANE``, ``SAC_RANSAC``,
+threshold 0.01 m, ``setOptimizeCoefficients(true)``).  :func:`fit_plane`
+gives the same result record, at a fraction of the cost:
+
+1. one sparse pass draws a stratified uniform random sample (about
+   :data:`SAMPLE_SIZE` points) of the usable points (finite, inside the box);
+2. RANSAC runs on the sample only: 3-point hypotheses, preemptive scoring,
+   adaptive iteration count ``log(1 - p) / log(1 - w**3)`` capped at
+   ``max_iterations``, an optional angular constraint to a reference vector
+   (the MATLAB ``pcfitplane`` variant of B.2); the winner is refined by
+   least squares on its sample inliers while its sample count does not drop;
+3. two full passes over the cloud (crop folded in, no copy): select the
+   inliers of the winner and refit by the smallest eigenvector of their
+   covariance, then count the inliers of the refit; the candidate with more
+   inliers is returned, with its exact full-cloud count and RMS.
+
+See docs/perception.md for the measurements behind each step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vinerow.errors import ConfigError, InvalidCloud, PlaneNotFound
+from vinerow.perception import _kernels as k
+from vinerow.perception.crop import NO_CROP_BOUNDS, CropBox, as_point_rows
+from vinerow.records import Plane
+
+SAMPLE_SIZE = 4096  # RANSAC sample (points); docs/perception.md: accuracy vs time
+MIN_SAMPLE = 1024  # below this the strided sample is redrawn from an exact count of the usable points
+_COLLINEAR_Q = 1e-10  # about lambda_mid / lambda_max of the inliers' covariance below this: a line, not a plane
+
+
+@dataclass(frozen=True)
+class PlaneConfig:
+    """Settings of :func:`fit_plane`; defaults are the thesis C++ node's (Appendix B.3)."""
+
+    threshold_m: float = 0.01  # B.3 line 35: #define threshold 0.01, setDistanceThreshold
+    crop: CropBox | None = CropBox()  # noqa: RUF009 - frozen, immutable; B.3 lines 57-70; None = no crop
+    confidence: float = 0.99  # probability of drawing one all-inlier sample (PCL's default 0.99)
+    max_iterations: int = 1000  # PCL's SACSegmentation default (B.3 does not set it)
+    refine: bool = True  # B.3 line 87: setOptimizeCoefficients(true), least-squares refit on the inliers
+    reference_normal: tuple[float, float, float] | None = None  # B.2 line 7: referenceVector (MATLAB variant)
+    max_angle_deg: float | None = None  # B.2 line 8: maxAngularDistance
+
+    def __post_init__(self) -> None:
+        t = self.threshold_m
+        if not (isinstance(t, (int, float)) and math.isfinite(t) and t > 0):
+            raise ConfigError(f"PlaneConfig.threshold_m must be a positive finite number, got {t!r}")
+        if self.crop is not None and not isinstance(self.crop, CropBox):
+            raise ConfigError(f"PlaneConfig.crop must be a CropBox or None, got {type(self.crop).__name__}")
+        c = self.confidence
+        if not (isinstance(c, (int, float)) and 0.0 < c < 1.0):
+            raise ConfigError(f"PlaneConfig.confidence must be in (0, 1), got {c!r}")
+        m = self.max_iterations
+        if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
+            raise ConfigError(f"PlaneConfig.max_iterations must be a whole number >= 1, got {m!r}")
+        if (self.reference_normal is None) != (self.max_angle_deg is None):
+            raise ConfigError("PlaneConfig.reference_normal and max_angle_deg must be given together (B.2)")
+        if self.reference_normal is not None:
+            ref = np.asarray(self.reference_normal, dtype=np.float64)
+            if ref.shape != (3,) or not np.all(np.isfinite(ref)) or float(np.linalg.norm(ref)) < 1e-12:
+                raise ConfigError(
+                    f"PlaneConfig.reference_normal must be three finite numbers, not all zero, "
+                    f"got {self.reference_normal!r}"
+                )
+            a = self.max_angle_deg
+            if not (isinstance(a, (int, float)) and 0.0 < a <= 90.0):
+                raise ConfigError(f"PlaneConfig.max_angle_deg must be in (0, 90], got {a!r}")
+
+    @classmethod
+    def matlab_b2(cls) -> PlaneConfig:
+        """The MATLAB prototype of Appendix B.2: ``pcfitplane(pc, 0.10, [0 0 1], 5)``, no crop."""
+        return cls(threshold_m=0.10, crop=None, reference_normal=(0.0, 0.0, 1.0), max_angle_deg=5.0)
+
+
+def fit_plane(
+    points: NDArray[np.floating],
+    config: PlaneConfig = PlaneConfig(),
+    rng: np.random.Generator | None = None,
+) -> Plane:
+    """Fit the dominant plane of a cloud in the camera frame (RANSAC + least-squares refit).
+
+    ``points``: ``(H, W, 3)`` organized or ``(N, 3)``, float32 or float64,
+    NaN allowed (never copied when C-contiguous).  ``rng`` seeds the random
+    sampling (default: a fixed seed, so the fit is deterministic).
+
+    Returns a :class:`~vinerow.records.Plane` with the normal towards the
+    sensor origin (``offset_m >= 0``), the inlier count at
+    ``config.threshold_m``, the number of finite points inside the crop box
+    and the inlier RMS distance.
+
+    Raises :class:`~vinerow.errors.InvalidCloud` for a bad array or fewer
+    than 3 usable points, :class:`~vinerow.errors.PlaneNotFound` when the
+    points do not define a plane (collinear, coincident) or no hypothesis
+    meets the angular constraint.
+    """
+    if not isinstance(config, PlaneConfig):
+        raise ConfigError(f"config must be a PlaneConfig, got {type(config).__name__}")
+    rows = as_point_rows(points)
+    if rng is None:
+        rng = np.random.default_rng(0)
+    box = config.crop
+    bounds = np.asarray(box.bounds() if box is not None else NO_CROP_BOUNDS, dtype=rows.dtype)
+    n_raw = rows.shape[0]
+    seeds = rng.integers(1, 2**62, size=3)
+
+    # 1. sample
+    stride = max(1, n_raw // SAMPLE_SIZE)
+    buf = np.empty((-(-n_raw // stride), 3), dtype=np.float32)
+    m = int(k.sample_strided(rows, bounds, stride, int(seeds[0]), buf)) if n_raw else 0
+    inside_exact: int | None = m if stride == 1 else None
+    if m < MIN_SAMPLE and stride > 1:
+        inside = int(k.count_inside(rows.reshape(-1), bounds))
+        inside_exact = inside
+        step = max(1, inside // SAMPLE_SIZE)
+        buf = np.empty((-(-inside // step), 3), dtype=np.float32)
+        m = int(k.sample_every(rows, bounds, step, int(rng.integers(0, step)), buf)) if inside else 0
+    if inside_exact is not None and inside_exact < 3:
+        _raise_too_few(rows, box, inside_exact)
+    xs = np.empty(m, np.float32)
+    ys = np.empty(m, np.float32)
+    zs = np.empty(m, np.float32)
+    k.shuffle_to_columns(buf, m, int(seeds[1]), xs, ys, zs)
+
+    # 2. RANSAC on the sample
+    ref: NDArray[np.float64] | None = None
+    cos_min = -2.0
+    if config.reference_normal is not None and config.max_angle_deg is not None:
+        ref = np.asarray(config.reference_normal, dtype=np.float64)
+        ref = ref / np.linalg.norm(ref)
+        cos_min = math.cos(math.radians(config.max_angle_deg)) - 1e-12
+    hyp = np.zeros(4)
+    best, _iterations = k.ransac(
+        xs,
+        ys,
+        zs,
+        m,
+        float(config.threshold_m),
+        float(config.confidence),
+        int(config.max_iterations),
+        int(seeds[2]),
+        ref if ref is not None else np.zeros(3),
+        cos_min,
+        hyp,
+    )
+    if best == 0:
+        if ref is not None:
+            raise PlaneNotFound(
+                f"no plane through 3 points has its normal within {config.max_angle_deg} deg of "
+                f"{config.reference_normal} (or all points are collinear or coincident)"
+            )
+        raise PlaneNotFound(f"all {m} sampled points are collinear or coincident: they define no plane")
+    center = np.array([xs.mean(dtype=np.float64), ys.mean(dtype=np.float64), zs.mean(dtype=np.float64)])
+    t = float(config.threshold_m)
+
+    # 3. refine on the sample, then full passes: inliers of the hypothesis, refit, recount
+    res = np.zeros(8)
+    k.refine_and_count(
+        rows.reshape(-1), bounds, xs, ys, zs, m, hyp, t, center,
+        ref if ref is not None else np.zeros(3), cos_min, bool(config.refine), res,
+    )  # fmt: skip
+    inside = int(res[6])
+    if inside < 3:  # the sample said otherwise; cannot happen, but never return a made-up plane
+        _raise_too_few(rows, box, inside)
+    count = int(res[4])
+    if res[7] < _COLLINEAR_Q:
+        raise PlaneNotFound(f"the {count} points near the best plane are collinear or coincident: they define no plane")
+    if count < 3:
+        raise PlaneNotFound(f"no consensus: the best plane has only {count} inliers at {t} m")
+    plane = res[:4]
+    sr2 = float(res[5])
+    normal = plane[:3] / np.linalg.norm(plane[:3])
+    offset = float(plane[3])
+    if offset < 0:
+        normal, offset = -normal, -offset
+    rms = math.sqrt(max(sr2, 0.0) / count)
+    return Plane(normal=normal, offset_m=offset, inliers=count, points=inside, rms_m=rms)
+
+
+def _raise_too_few(rows: NDArray[np.floating], box: CropBox | None, inside: int) -> None:
+    finite = int(np.count_nonzero(np.isfinite(rows).all(axis=1)))
+    if finite == 0:
+        raise InvalidCloud(f"point cloud has no finite points ({rows.shape[0]} points, all NaN or infinite)")
+    if finite < 3:
+        raise InvalidCloud(f"point cloud has only {finite} finite points; a plane needs at least 3")
+    assert box is not None or inside == finite
+    raise InvalidCloud(
+        f"crop box x {box.x_m if box else None} y {box.y_m if box else None} z {box.z_m if box else None} m "
+        f"leaves {inside} of {finite} finite points; a plane needs at least 3"
+    )
+
+
+def warm_up(dtype: type[np.floating] = np.float32) -> None:
+    """Load (or compile) every kernel for clouds of ``dtype``, so that the first real frame is not slowed.
+
+    With ``cache=True`` the compiled code is read from ``__pycache__``
+    (a few hundred ms on first use in a process; the first compile takes
+    tens of seconds).  Call it once before timing or before the first frame.
+    """
+    rng = np.random.default_rng(0)
+    grid = np.stack(np.meshgrid(np.linspace(-1, 1, 48), np.linspace(-1, 1, 48)), axis=-1).reshape(-1, 2)
+    pts = np.column_stack([grid, 2.0 + 0.001 * rng.standard_normal(grid.shape[0])]).astype(dtype)
+    fit_plane(pts, PlaneConfig(crop=None), rng)
+    rows = np.ascontiguousarray(np.tile(pts, (3, 1)))  # 6912 points: exercises the strided sample too
+    flat = rows.reshape(-1)
+    bounds = np.asarray(NO_CROP_BOUNDS, dtype=rows.dtype)
+    k.count_inside(flat, bounds)
+    k.sample_every(rows, bounds, 2, 0, np.empty((rows.shape[0], 3), np.float32))
+    fit_plane(rows, PlaneConfig(crop=None), rng)
