@@ -1,0 +1,511 @@
+"""Row ends, headland turns and the whole block: visit every requested row side.
+
+Not in the thesis (its robot follows one wall until stopped by hand).
+
+* **Row end** (:class:`RowEndDetector`): the canopy is gone for longer than a
+  gap of missing vines can be.  Measured by the *distance travelled* (from
+  odometry) since the last plane, not by time, so slowing down in a gap never
+  turns it into an end: default ``max_gap_m = 3.0`` plus ``margin_m = 0.5``.
+  The end is located at the last measured pose, projected on the face line,
+  plus ``end_offset_m`` (the camera sees the canopy until its edge leaves the
+  crop; calibrate in the simulator).
+* **Headland turn** (:func:`dubins_path`, :class:`PathFollower`): the
+  shortest forward-only path of bounded curvature (Dubins 1957) from the
+  pose where the end was detected to an *entry pose* ``entry_length_m``
+  before the next side's start, on its desired line.  The radius is
+  ``turn_radius_factor`` times the smallest the steering allows
+  (``L / tan 30°`` = 1.30 m in 2wd, half that in 4wd), so the follower
+  (pure pursuit on the sampled path, odometry pose) keeps a margin.  With
+  2.5 m rows and a 0.85 m shift between the two faces of one alley a plain
+  U-turn of radius ``spacing / 2`` is tighter than 2wd allows; Dubins then
+  gives a bulb turn (RLR / LRL) or a wider loop, whichever is shorter.
+* **Mission** (:class:`Mission`): phases ``enter`` (drive along the side's
+  line by odometry until the camera sees the face), ``follow`` (the tracking
+  controller), ``turn`` (path following) and ``done``; says which row side it
+  is on and where each row end was found.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from vinerow.control.tracking import TrackingConfig, TrackingController
+from vinerow.errors import ConfigError, InputError
+from vinerow.records import STOP_COMMAND, Decision, FloatArray, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
+
+TWO_PI = 2.0 * math.pi
+
+
+def _mod2pi(a: float) -> float:
+    return a % TWO_PI
+
+
+def _finite_positive(value: float, name: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
+
+
+# --- row sides ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RowSide:
+    """One canopy face to follow, in the odometry (or world) frame.
+
+    The robot drives from ``start_m`` to ``end_m`` with the face on its
+    ``wall_side``, at ``distance_m`` from it.
+    """
+
+    start_m: tuple[float, float]
+    end_m: tuple[float, float]
+    wall_side: str = "right"
+    distance_m: float = 0.6  # B.4 line 14: d_des
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        pts = (*self.start_m, *self.end_m)
+        if len(self.start_m) != 2 or len(self.end_m) != 2 or not all(math.isfinite(v) for v in pts):
+            raise ConfigError(f"RowSide {self.name!r}: start_m and end_m must be two finite numbers each")
+        if math.hypot(self.end_m[0] - self.start_m[0], self.end_m[1] - self.start_m[1]) < 1.0:
+            raise ConfigError(f"RowSide {self.name!r}: start and end must be at least 1 m apart")
+        if self.wall_side not in ("right", "left"):
+            raise ConfigError(f"RowSide {self.name!r}: wall_side must be 'right' or 'left', got {self.wall_side!r}")
+        _finite_positive(self.distance_m, f"RowSide {self.name!r}: distance_m")
+
+    @property
+    def length_m(self) -> float:
+        return math.hypot(self.end_m[0] - self.start_m[0], self.end_m[1] - self.start_m[1])
+
+    @property
+    def direction(self) -> FloatArray:
+        """Unit vector from start to end."""
+        d = np.subtract(self.end_m, self.start_m).astype(np.float64)
+        return d / np.linalg.norm(d)
+
+    @property
+    def heading_rad(self) -> float:
+        u = self.direction
+        return math.atan2(u[1], u[0])
+
+    def line_point(self, s_m: float) -> FloatArray:
+        """The point of the desired driving line at arc length ``s_m`` from the start (face offset inward)."""
+        u = self.direction
+        left = np.array([-u[1], u[0]])
+        sign = 1.0 if self.wall_side == "right" else -1.0  # face on the right: drive to its left
+        return np.asarray(self.start_m, dtype=np.float64) + s_m * u + sign * self.distance_m * left
+
+    def progress_m(self, x_m: float, y_m: float) -> float:
+        """Arc length of a point's projection on the face line."""
+        return float((np.array([x_m, y_m]) - np.asarray(self.start_m)) @ self.direction)
+
+    def face_point(self, s_m: float) -> tuple[float, float]:
+        p = np.asarray(self.start_m, dtype=np.float64) + s_m * self.direction
+        return float(p[0]), float(p[1])
+
+
+# --- Dubins paths -------------------------------------------------------------------------------
+
+
+def _words(a: float, b: float, d: float) -> list[tuple[str, tuple[float, float, float]]]:
+    """Candidate (word, normalised segment lengths) for the six Dubins words (Shkel & Lumelsky 2001)."""
+    sa, sb, ca, cb = math.sin(a), math.sin(b), math.cos(a), math.cos(b)
+    cab = math.cos(a - b)
+    out: list[tuple[str, tuple[float, float, float]]] = []
+    p2 = 2 + d * d - 2 * cab + 2 * d * (sa - sb)  # LSL
+    if p2 >= 0:
+        tmp = math.atan2(cb - ca, d + sa - sb)
+        out.append(("LSL", (_mod2pi(-a + tmp), math.sqrt(p2), _mod2pi(b - tmp))))
+    p2 = 2 + d * d - 2 * cab + 2 * d * (sb - sa)  # RSR
+    if p2 >= 0:
+        tmp = math.atan2(ca - cb, d - sa + sb)
+        out.append(("RSR", (_mod2pi(a - tmp), math.sqrt(p2), _mod2pi(-b + tmp))))
+    p2 = -2 + d * d + 2 * cab + 2 * d * (sa + sb)  # LSR
+    if p2 >= 0:
+        p = math.sqrt(p2)
+        tmp = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
+        out.append(("LSR", (_mod2pi(-a + tmp), p, _mod2pi(-b + tmp))))
+    p2 = d * d - 2 + 2 * cab - 2 * d * (sa + sb)  # RSL
+    if p2 >= 0:
+        p = math.sqrt(p2)
+        tmp = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
+        out.append(("RSL", (_mod2pi(a - tmp), p, _mod2pi(b - tmp))))
+    tmp = (6 - d * d + 2 * cab + 2 * d * (sa - sb)) / 8  # RLR
+    if abs(tmp) <= 1:
+        p = _mod2pi(TWO_PI - math.acos(tmp))
+        t = _mod2pi(a - math.atan2(ca - cb, d - sa + sb) + p / 2)
+        out.append(("RLR", (t, p, _mod2pi(a - b - t + p))))
+    tmp = (6 - d * d + 2 * cab + 2 * d * (sb - sa)) / 8  # LRL
+    if abs(tmp) <= 1:
+        p = _mod2pi(TWO_PI - math.acos(tmp))
+        t = _mod2pi(-a - math.atan2(ca - cb, d + sa - sb) + p / 2)
+        out.append(("LRL", (t, p, _mod2pi(b - a - t + p))))
+    return out
+
+
+def _integrate(start: Pose2D, word: str, lengths_m: tuple[float, float, float], radius_m: float,
+               step_m: float) -> FloatArray:
+    """Sample a path of three segments: rows ``(x, y, yaw, curvature)``."""
+    x, y, yaw = start.x_m, start.y_m, start.yaw_rad
+    rows = [(x, y, yaw, 0.0)]
+    for kind, length in zip(word, lengths_m, strict=True):
+        kappa = {"L": 1.0 / radius_m, "R": -1.0 / radius_m, "S": 0.0}[kind]
+        n = max(1, math.ceil(length / step_m))
+        h = length / n
+        for _ in range(n):
+            if kappa == 0.0:
+                x += h * math.cos(yaw)
+                y += h * math.sin(yaw)
+            else:
+                new_yaw = yaw + kappa * h
+                x += (math.sin(new_yaw) - math.sin(yaw)) / kappa
+                y -= (math.cos(new_yaw) - math.cos(yaw)) / kappa
+                yaw = new_yaw
+            rows.append((x, y, yaw, kappa))
+    return np.array(rows, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Path:
+    """A sampled planar path: ``points`` rows are ``(x_m, y_m, yaw_rad, curvature_per_m)``."""
+
+    word: str
+    length_m: float
+    points: FloatArray
+
+    @property
+    def arc_lengths_m(self) -> FloatArray:
+        d = np.hypot(np.diff(self.points[:, 0]), np.diff(self.points[:, 1]))
+        return np.concatenate([[0.0], np.cumsum(d)])
+
+
+def dubins_path(start: Pose2D, goal: Pose2D, radius_m: float, step_m: float = 0.05) -> Path:
+    """Shortest forward path of curvature at most ``1/radius_m`` from ``start`` to ``goal``.
+
+    Each candidate word is integrated and kept only if it really ends at the
+    goal (so a numerically degenerate formula can never be chosen).
+    """
+    _finite_positive(radius_m, "radius_m")
+    _finite_positive(step_m, "step_m")
+    for pose in (start, goal):
+        if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
+            raise InputError("dubins_path: poses must be finite")
+    dx, dy = goal.x_m - start.x_m, goal.y_m - start.y_m
+    d = math.hypot(dx, dy) / radius_m
+    theta = _mod2pi(math.atan2(dy, dx)) if d > 0 else 0.0
+    a, b = _mod2pi(start.yaw_rad - theta), _mod2pi(goal.yaw_rad - theta)
+    best: Path | None = None
+    for word, lengths in sorted(_words(a, b, d), key=lambda w: sum(w[1])):
+        seg = (lengths[0] * radius_m, lengths[1] * radius_m, lengths[2] * radius_m)
+        pts = _integrate(start, word, seg, radius_m, step_m)
+        end = pts[-1]
+        yaw_err = abs((end[2] - goal.yaw_rad + math.pi) % TWO_PI - math.pi)
+        if math.hypot(end[0] - goal.x_m, end[1] - goal.y_m) < 1e-6 * max(1.0, d * radius_m) + 1e-6 and yaw_err < 1e-6:
+            best = Path(word, float(sum(seg)), pts)
+            break
+    if best is None:
+        raise InputError("dubins_path: no path found (degenerate poses)")
+    return best
+
+
+# --- path following -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TurnConfig:
+    """Headland turn planning and following (vinerow design)."""
+
+    speed_mps: float = 0.4  # forward speed along the turn path
+    mode: str = "2wd"  # steering mode of the turn: "2wd" (no mode change) or "4wd" (tighter, costs a change)
+    turn_radius_factor: float = 1.25  # path radius / smallest radius the steering allows
+    lookahead_m: float = 0.7  # pure pursuit look-ahead distance
+    entry_length_m: float = 1.5  # the path ends this far before the next side's start, on its line
+    handover_m: float = 0.3  # hand over to tracking when this close to the path end and the face is seen
+    wheelbase_m: float = 0.75  # config.RobotGeometry.wheelbase_m (B.6)
+    steering_angle_deg: float = 30.0  # config.RobotGeometry.steering_angle_deg (B.6)
+
+    def __post_init__(self) -> None:
+        for name in ("speed_mps", "lookahead_m", "entry_length_m", "wheelbase_m", "handover_m"):
+            _finite_positive(getattr(self, name), f"TurnConfig.{name}")
+        if not (math.isfinite(self.turn_radius_factor) and self.turn_radius_factor >= 1.0):
+            raise ConfigError(f"TurnConfig.turn_radius_factor must be >= 1, got {self.turn_radius_factor!r}")
+        if self.mode not in ("2wd", "4wd"):
+            raise ConfigError(f"TurnConfig.mode must be '2wd' or '4wd', got {self.mode!r}")
+        if not 0 < self.steering_angle_deg < 90:
+            raise ConfigError("TurnConfig.steering_angle_deg must be in (0, 90)")
+
+    @property
+    def max_curvature_per_m(self) -> float:
+        k = math.tan(math.radians(self.steering_angle_deg)) / self.wheelbase_m
+        return 2.0 * k if self.mode == "4wd" else k
+
+    @property
+    def radius_m(self) -> float:
+        return self.turn_radius_factor / self.max_curvature_per_m
+
+
+class PathFollower:
+    """Pure pursuit (Coulter 1992) on a sampled path, with odometry poses."""
+
+    def __init__(self, path: Path, config: TurnConfig) -> None:
+        self.path = path
+        self.config = config
+        self._s = path.arc_lengths_m
+        self._i = 0
+
+    @property
+    def remaining_m(self) -> float:
+        return float(self._s[-1] - self._s[self._i])
+
+    def step(self, pose: Pose2D, speed_mps: float | None = None) -> VelocityCommand:
+        c = self.config
+        pts = self.path.points
+        # nearest sample, searching forward only (a path may cross itself in a loop)
+        window = max(2, int(2.0 * c.lookahead_m / max(1e-3, float(self._s[-1]) / max(1, len(pts) - 1))))
+        hi = min(len(pts), self._i + window)
+        seg = pts[self._i:hi]
+        d2 = (seg[:, 0] - pose.x_m) ** 2 + (seg[:, 1] - pose.y_m) ** 2
+        self._i += int(np.argmin(d2))
+        target_s = self._s[self._i] + c.lookahead_m
+        j = int(np.searchsorted(self._s, target_s))
+        if j < len(pts):
+            tx, ty = pts[j, 0], pts[j, 1]
+        else:  # beyond the end: extend along the final heading
+            over = target_s - self._s[-1]
+            tx = pts[-1, 0] + over * math.cos(pts[-1, 2])
+            ty = pts[-1, 1] + over * math.sin(pts[-1, 2])
+        return pure_pursuit(pose, tx, ty, speed_mps if speed_mps is not None else c.speed_mps, c.max_curvature_per_m)
+
+
+def pure_pursuit(
+    pose: Pose2D, target_x: float, target_y: float, speed_mps: float, max_curvature: float
+) -> VelocityCommand:
+    """Arc through the target point: ``kappa = 2 sin(alpha) / l`` (alpha: bearing of the target)."""
+    dx, dy = target_x - pose.x_m, target_y - pose.y_m
+    dist = math.hypot(dx, dy)
+    if dist < 1e-9:
+        return VelocityCommand(vx_mps=speed_mps)
+    alpha = math.atan2(dy, dx) - pose.yaw_rad
+    kappa = 2.0 * math.sin(alpha) / dist
+    kappa = max(-max_curvature, min(max_curvature, kappa))
+    return VelocityCommand(vx_mps=speed_mps, vy_mps=0.0, wz_radps=speed_mps * kappa)
+
+
+# --- row end detection --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RowEndConfig:
+    """When the canopy has been gone long enough to be the end of the row."""
+
+    max_gap_m: float = 3.0  # issue 5: gaps of missing vines up to 3 m are never an end
+    margin_m: float = 0.5  # plus this, for odometry error and frames lost at the gap edges
+    end_offset_m: float = 0.0  # added to the last measured position along the row (calibrate in the simulator)
+
+    def __post_init__(self) -> None:
+        _finite_positive(self.max_gap_m, "RowEndConfig.max_gap_m")
+        if not (math.isfinite(self.margin_m) and self.margin_m >= 0):
+            raise ConfigError(f"RowEndConfig.margin_m must be >= 0, got {self.margin_m!r}")
+        if not math.isfinite(self.end_offset_m):
+            raise ConfigError("RowEndConfig.end_offset_m must be finite")
+
+    @property
+    def threshold_m(self) -> float:
+        return self.max_gap_m + self.margin_m
+
+
+class RowEndDetector:
+    """Distance travelled (odometry) since the last plane; ``update`` says when the row has ended."""
+
+    def __init__(self, config: RowEndConfig = RowEndConfig()) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self.blind_m = 0.0
+        self.last_seen: Pose2D | None = None
+        self._prev: Pose2D | None = None
+
+    def update(self, pose: Pose2D, measured: bool) -> bool:
+        if self._prev is not None:
+            self.blind_m += math.hypot(pose.x_m - self._prev.x_m, pose.y_m - self._prev.y_m)
+        self._prev = pose
+        if measured:
+            self.blind_m = 0.0
+            self.last_seen = pose
+            return False
+        return self.last_seen is not None and self.blind_m > self.config.threshold_m
+
+
+# --- the mission --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """The row sides to visit, in order, and how to follow, end and turn."""
+
+    sides: tuple[RowSide, ...]
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    row_end: RowEndConfig = field(default_factory=RowEndConfig)
+    turn: TurnConfig = field(default_factory=TurnConfig)
+    enter_speed_mps: float = 0.3  # speed along a side's line before the camera sees its face
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.sides, tuple) or not self.sides or not all(isinstance(s, RowSide) for s in self.sides):
+            raise ConfigError("MissionConfig.sides must be a non-empty tuple of RowSide")
+        for s in self.sides:
+            if s.wall_side != self.tracking.wall_side:
+                raise ConfigError(
+                    f"RowSide {s.name!r} has the wall on the {s.wall_side}, but the camera (tracking.wall_side) "
+                    f"looks {self.tracking.wall_side}"
+                )
+        _finite_positive(self.enter_speed_mps, "MissionConfig.enter_speed_mps")
+
+
+@dataclass(frozen=True)
+class MissionOutput:
+    command: VelocityCommand
+    decision: Decision
+    reason: str
+    row_side: int | None  # index into MissionConfig.sides; None when done
+    phase: str  # "enter" | "follow" | "turn" | "done" | "stopped"
+    reset_filter: bool = False  # the caller should reset its filter (a new row side begins)
+
+
+@dataclass(frozen=True)
+class RowEnd:
+    """Where a row side's end was found: arc length along its face and the face point (odom frame)."""
+
+    row_side: int
+    progress_m: float
+    point_m: tuple[float, float]
+    detected_at: Pose2D
+
+
+class Mission:
+    """Follow each row side in turn: ``step(estimate, wall, pose, stamp_s) -> MissionOutput``."""
+
+    def __init__(self, config: MissionConfig) -> None:
+        if not isinstance(config, MissionConfig):
+            raise ConfigError(f"config must be a MissionConfig, got {type(config).__name__}")
+        tracking = config.tracking
+        need = config.row_end.threshold_m + 1.0
+        if tracking.safety.max_blind_distance_m < need:
+            # the row-end detector must fire before the controller's own blind stop
+            tracking = replace(tracking, safety=replace(tracking.safety, max_blind_distance_m=need))
+        self.config = replace(config, tracking=tracking)
+        self.tracker = TrackingController(self.config.tracking)
+        self.detector = RowEndDetector(self.config.row_end)
+        self.side_index: int | None = 0
+        self.phase = "enter"
+        self.row_ends: list[RowEnd] = []
+        self._follower: PathFollower | None = None
+        self._enter_from: Pose2D | None = None
+        self._enter_m = 0.0
+        self._prev_pose: Pose2D | None = None
+        self._last_s: float | None = None
+        self._pending_reset = False
+
+    @property
+    def side(self) -> RowSide | None:
+        return None if self.side_index is None else self.config.sides[self.side_index]
+
+    def _measured(self, estimate: RowEstimate | None, wall: WallMeasurement | None) -> bool:
+        if estimate is not None:
+            return bool(estimate.measured)
+        return wall is not None
+
+    def step(
+        self, estimate: RowEstimate | None, wall: WallMeasurement | None, pose: Pose2D, stamp_s: float
+    ) -> MissionOutput:
+        if not isinstance(pose, Pose2D) or not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
+            raise InputError("Mission.step needs a finite Pose2D")
+        if not math.isfinite(stamp_s) or (self._last_s is not None and stamp_s < self._last_s):
+            raise InputError(f"Mission.step: stamp {stamp_s!r} is not finite or goes backwards")
+        self._last_s = float(stamp_s)
+        moved = 0.0 if self._prev_pose is None else math.hypot(pose.x_m - self._prev_pose.x_m,
+                                                                pose.y_m - self._prev_pose.y_m)
+        self._prev_pose = pose
+        side = self.side
+        if side is None or self.phase == "done":
+            return MissionOutput(STOP_COMMAND, Decision.STOP, "mission complete: every row side followed", None, "done")
+        i = self.side_index
+        assert i is not None
+        measured = self._measured(estimate, wall)
+        if self.phase == "turn":
+            assert self._follower is not None
+            fol = self._follower
+            if fol.remaining_m <= self.config.turn.handover_m and measured:
+                return self._begin_follow(estimate, wall, pose, stamp_s, "turn done, face seen")
+            if fol.remaining_m <= 1e-6:
+                self.phase = "enter"
+                self._enter_m = 0.0
+            else:
+                cmd = fol.step(pose)
+                return self._out(cmd, Decision.TURN, f"headland turn ({fol.path.word}) into row side {i}: "
+                                 f"{fol.remaining_m:.2f} m to go", "turn")
+        if self.phase == "enter":
+            self._enter_m += moved
+            if measured:
+                return self._begin_follow(estimate, wall, pose, stamp_s, "face seen")
+            limit = self.config.turn.entry_length_m + self.config.tracking.safety.max_blind_distance_m
+            if self._enter_m > limit:
+                self.phase = "stopped"
+                return self._out(STOP_COMMAND, Decision.STOP,
+                                 f"row side {i} not found after {self._enter_m:.1f} m: stop", "stopped")
+            s_now = side.progress_m(pose.x_m, pose.y_m)
+            target = side.line_point(s_now + self.config.turn.lookahead_m)
+            cmd = pure_pursuit(pose, float(target[0]), float(target[1]), self.config.enter_speed_mps,
+                               self.config.turn.max_curvature_per_m)
+            return self._out(cmd, Decision.SLOW, f"entering row side {i}: waiting for its face", "enter")
+        if self.phase == "stopped":
+            return self._out(STOP_COMMAND, Decision.STOP, "stopped: row side not found", "stopped")
+        # follow
+        ended = self.detector.update(pose, measured)
+        if ended:
+            return self._row_end(pose)
+        out = self.tracker.step(estimate, wall, stamp_s)
+        return self._out(out.command, out.decision, f"row side {i}: {out.reason}", "follow")
+
+    def _begin_follow(self, estimate: RowEstimate | None, wall: WallMeasurement | None, pose: Pose2D,
+                      stamp_s: float, why: str) -> MissionOutput:
+        self.phase = "follow"
+        self._follower = None
+        self.detector.reset()
+        self.detector.update(pose, True)
+        self.tracker.reset()
+        out = self.tracker.step(estimate, wall, stamp_s)
+        return self._out(out.command, out.decision, f"row side {self.side_index}: {why}; {out.reason}", "follow")
+
+    def _row_end(self, pose: Pose2D) -> MissionOutput:
+        i = self.side_index
+        side = self.side
+        assert i is not None
+        assert side is not None
+        seen = self.detector.last_seen or pose
+        s_end = side.progress_m(seen.x_m, seen.y_m) + self.config.row_end.end_offset_m
+        self.row_ends.append(RowEnd(i, s_end, side.face_point(s_end), pose))
+        if i + 1 >= len(self.config.sides):
+            self.side_index = None
+            self.phase = "done"
+            return MissionOutput(STOP_COMMAND, Decision.STOP,
+                                 f"row side {i} ended at {s_end:.2f} m: mission complete", None, "done")
+        nxt = self.config.sides[i + 1]
+        entry = nxt.line_point(-self.config.turn.entry_length_m)
+        goal = Pose2D(float(entry[0]), float(entry[1]), nxt.heading_rad)
+        path = dubins_path(pose, goal, self.config.turn.radius_m)
+        self._follower = PathFollower(path, self.config.turn)
+        self.side_index = i + 1
+        self.phase = "turn"
+        self._pending_reset = True
+        cmd = self._follower.step(pose)
+        return self._out(cmd, Decision.TURN,
+                         f"row side {i} ended at {s_end:.2f} m (no canopy for {self.detector.blind_m:.2f} m); "
+                         f"turning ({path.word}, {path.length_m:.1f} m) into row side {i + 1}", "turn")
+
+    def _out(self, cmd: VelocityCommand, decision: Decision, reason: str, phase: str) -> MissionOutput:
+        reset = self._pending_reset
+        self._pending_reset = False
+        return MissionOutput(cmd, decision, reason, self.side_index, phase, reset)

@@ -1,0 +1,240 @@
+"""Row ends, Dubins headland turns and the mission sequencer on synthetic inputs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vinerow.control.rows import (
+    Mission,
+    MissionConfig,
+    PathFollower,
+    RowEndConfig,
+    RowEndDetector,
+    RowSide,
+    TurnConfig,
+    dubins_path,
+)
+from vinerow.errors import ConfigError, InputError
+from vinerow.estimation.filters import ConstantVelocityKalman
+from vinerow.records import Decision, Pose2D, WallMeasurement
+
+
+def wall(distance_m: float, heading_deg: float, stamp_s: float = 0.0) -> WallMeasurement:
+    h = math.radians(heading_deg)
+    n = np.array([-math.sin(h), -math.cos(h), 0.0])
+    return WallMeasurement(
+        stamp_s=stamp_s,
+        distance_m=distance_m,
+        thesis_distance_m=math.hypot(distance_m, 0.7),
+        nx=float(n[0]),
+        heading_deg=heading_deg,
+        normal_base=n,
+        point_base=np.array([0.0, -distance_m, 0.7]),
+    )
+
+
+# --- Dubins ------------------------------------------------------------------------------------
+
+
+def test_dubins_known_answers() -> None:
+    straight = dubins_path(Pose2D(0, 0, 0), Pose2D(5, 0, 0), 1.0)
+    assert straight.length_m == pytest.approx(5.0)
+    u_turn = dubins_path(Pose2D(0, 0, 0), Pose2D(0, 2.6, math.pi), 1.3)
+    assert u_turn.word == "LSL"
+    assert u_turn.length_m == pytest.approx(math.pi * 1.3)
+
+
+@settings(max_examples=100, derandomize=True, deadline=None)
+@given(
+    st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-4, 4)),
+    st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-4, 4)),
+    st.floats(0.5, 2.0),
+)
+def test_dubins_reaches_the_goal_with_bounded_curvature(a, b, radius: float) -> None:
+    start, goal = Pose2D(*a), Pose2D(*b)
+    path = dubins_path(start, goal, radius)
+    end = path.points[-1]
+    assert math.hypot(end[0] - goal.x_m, end[1] - goal.y_m) < 1e-5
+    assert np.all(np.abs(path.points[:, 3]) <= 1.0 / radius + 1e-12)
+    assert path.length_m >= math.hypot(goal.x_m - start.x_m, goal.y_m - start.y_m) - 1e-9
+    assert path.arc_lengths_m[-1] == pytest.approx(path.length_m, rel=1e-3)
+
+
+def test_dubins_bad_input() -> None:
+    with pytest.raises(ConfigError):
+        dubins_path(Pose2D(), Pose2D(1, 0, 0), 0.0)
+    with pytest.raises(InputError):
+        dubins_path(Pose2D(math.nan, 0, 0), Pose2D(1, 0, 0), 1.0)
+
+
+def test_path_follower_tracks_a_u_turn() -> None:
+    cfg = TurnConfig()
+    path = dubins_path(Pose2D(0, 0, 0), Pose2D(0, 0.85, math.pi), cfg.radius_m)
+    fol = PathFollower(path, cfg)
+    x, y, yaw, dt = 0.0, 0.0, 0.0, 0.02
+    worst = 0.0
+    for _ in range(5000):
+        cmd = fol.step(Pose2D(x, y, yaw))
+        assert abs(cmd.wz_radps) <= cmd.vx_mps * cfg.max_curvature_per_m + 1e-12
+        x += cmd.vx_mps * math.cos(yaw) * dt
+        y += cmd.vx_mps * math.sin(yaw) * dt
+        yaw += cmd.wz_radps * dt
+        d = np.min(np.hypot(path.points[:, 0] - x, path.points[:, 1] - y))
+        worst = max(worst, d)
+        if fol.remaining_m < 0.05:
+            break
+    assert fol.remaining_m < 0.05
+    assert worst < 0.15
+    assert abs(y - 0.85) < 0.05
+    assert abs(math.cos(yaw) + 1) < 0.025  # within 12 deg: the entry straight absorbs the rest
+
+
+# --- row ends ----------------------------------------------------------------------------------
+
+
+def test_row_end_detector_ignores_a_three_metre_gap() -> None:
+    det = RowEndDetector()
+    x = 0.0
+    ended_at = None
+    for _ in range(4000):
+        x += 0.01
+        seen = x < 10.0 and not (4.0 <= x < 7.0)  # a 3 m gap, then the real end at 10 m
+        if det.update(Pose2D(x, 0.0, 0.0), seen) and ended_at is None:
+            ended_at = x
+    assert ended_at is not None
+    assert ended_at == pytest.approx(10.0 + 3.5, abs=0.02)
+    assert det.last_seen is not None
+    assert det.last_seen.x_m == pytest.approx(10.0, abs=0.02)
+
+
+def test_row_end_detector_needs_a_first_sighting_and_config_checks() -> None:
+    det = RowEndDetector()
+    assert not any(det.update(Pose2D(0.1 * i, 0, 0), False) for i in range(100))
+    with pytest.raises(ConfigError):
+        RowEndConfig(max_gap_m=0.0)
+    with pytest.raises(ConfigError):
+        RowEndConfig(margin_m=-1.0)
+
+
+# --- the mission on a synthetic alley ----------------------------------------------------------
+
+ROW_LEN = 20.0
+FACE_A = 0.0  # north face of row 0 (wall on the right driving +x)
+FACE_B = 2.05  # south face of row 1 (wall on the right driving -x)
+
+
+def _measure(x: float, y: float, yaw: float, gaps: list[tuple[float, float]]) -> tuple[float, float] | None:
+    """A camera looking right at the x of base_link: distance and heading to the face on the right."""
+    if not 0.0 <= x <= ROW_LEN or any(a <= x < b for a, b in gaps):
+        return None
+    c = math.cos(yaw)
+    if c > 0.77:  # driving +x: face A on the right
+        d, rel = y - FACE_A, yaw
+    elif c < -0.77:
+        d, rel = FACE_B - y, (yaw - math.pi + math.pi) % (2 * math.pi) - math.pi
+    else:
+        return None
+    if not 0.2 < d < 1.5:
+        return None
+    return d, math.degrees(rel)
+
+
+def run_mission(gaps: list[tuple[float, float]], rng: np.random.Generator, duration_s: float = 200.0):
+    sides = (
+        RowSide((0.0, FACE_A), (ROW_LEN, FACE_A), name="row0 north"),
+        RowSide((ROW_LEN, FACE_B), (0.0, FACE_B), name="row1 south"),
+    )
+    mission = Mission(MissionConfig(sides=sides))
+    kf = ConstantVelocityKalman()
+    x, y, yaw, v, dt = -1.0, 0.6, 0.0, 0.0, 1 / 30
+    log = []
+    for k in range(int(duration_s / dt)):
+        t = k * dt
+        m = _measure(x, y, yaw, gaps)
+        w = None if m is None else wall(m[0] + rng.normal(0, 0.004), m[1] + rng.normal(0, 0.3), t)
+        est = kf.update(w, t)
+        out = mission.step(est, w, Pose2D(x, y, yaw), t)
+        if out.reset_filter:
+            kf.reset()
+        log.append((t, x, y, yaw, out.phase, out.row_side, out.decision))
+        if out.phase == "done":
+            break
+        v += max(-0.05 / 3, min(0.05 / 3, out.command.vx_mps - v))
+        kappa = out.command.wz_radps / out.command.vx_mps if out.command.vx_mps > 0 else 0.0
+        x += v * math.cos(yaw) * dt
+        y += v * math.sin(yaw) * dt
+        yaw += v * kappa * dt
+    return mission, log
+
+
+def test_mission_follows_both_sides_through_gaps_and_locates_the_ends(rng: np.random.Generator) -> None:
+    mission, log = run_mission([(6.0, 9.0), (13.0, 14.0)], rng)
+    assert log[-1][4] == "done"
+    assert [e.row_side for e in mission.row_ends] == [0, 1]
+    assert mission.row_ends[0].progress_m == pytest.approx(ROW_LEN, abs=0.25)
+    assert mission.row_ends[1].progress_m == pytest.approx(ROW_LEN, abs=0.25)
+    # no gap taken for an end: the first end is found beyond the row, not at 6-9 m or 13-14 m
+    assert mission.row_ends[0].detected_at.x_m > ROW_LEN
+    # the turn stays in the headland, beyond the row end
+    turning = [r for r in log if r[4] == "turn"]
+    assert turning
+    assert min(r[1] for r in turning) > ROW_LEN + 0.5
+    # each side is followed at 0.6 m inside the row (after a 3 m settling on entry)
+    side0 = np.array([r[2] for r in log if r[4] == "follow" and r[5] == 0 and 3.0 < r[1] < ROW_LEN])
+    side1 = np.array([r[2] for r in log if r[4] == "follow" and r[5] == 1 and 1.0 < r[1] < ROW_LEN - 3.0])
+    assert np.sqrt(np.mean((side0 - 0.6) ** 2)) < 0.02
+    assert np.sqrt(np.mean((FACE_B - side1 - 0.6) ** 2)) < 0.03
+    entering1 = [FACE_B - r[2] - 0.6 for r in log if r[5] == 1 and r[4] == "follow" and ROW_LEN - 1.0 < r[1] <= ROW_LEN]
+    assert entering1
+    assert max(abs(e) for e in entering1) < 0.10  # lateral error on entering the next row
+
+
+def test_mission_says_which_side_and_stops_at_the_end(rng: np.random.Generator) -> None:
+    mission, log = run_mission([], rng)
+    sides_seen = [r[5] for r in log]
+    assert sides_seen[0] == 0
+    assert 1 in sides_seen
+    assert log[-1][6] is Decision.STOP
+    out = mission.step(None, None, Pose2D(0, 0, 0), 1e6)
+    assert out.phase == "done"
+    assert out.command.is_zero
+    assert "complete" in out.reason
+
+
+def test_mission_config_checks() -> None:
+    side = RowSide((0, 0), (10, 0))
+    with pytest.raises(ConfigError):
+        MissionConfig(sides=())
+    with pytest.raises(ConfigError):
+        MissionConfig(sides=(RowSide((0, 0), (10, 0), wall_side="left"),))
+    with pytest.raises(ConfigError):
+        RowSide((0, 0), (0.5, 0))
+    with pytest.raises(ConfigError):
+        TurnConfig(turn_radius_factor=0.5)
+    m = Mission(MissionConfig(sides=(side,)))
+    m.step(None, None, Pose2D(), 1.0)
+    with pytest.raises(InputError):
+        m.step(None, None, Pose2D(), 0.5)
+    with pytest.raises(InputError):
+        m.step(None, None, Pose2D(math.nan, 0, 0), 2.0)
+
+
+def test_mission_stops_when_the_next_side_is_never_seen(rng: np.random.Generator) -> None:
+    sides = (RowSide((0.0, FACE_A), (ROW_LEN, FACE_A)),)
+    mission = Mission(MissionConfig(sides=sides))
+    x, dt = 0.0, 1 / 30
+    out = None
+    for k in range(3000):
+        out = mission.step(None, None, Pose2D(x, 0.6, 0.0), k * dt)
+        x += out.command.vx_mps * dt
+        if out.phase == "stopped":
+            break
+    assert out is not None
+    assert out.phase == "stopped"
+    assert out.command.is_zero
+    assert "not found" in out.reason
