@@ -1,0 +1,224 @@
+"""One camera frame through the whole row follower: plane -> wall -> filter -> controller.
+
+``RowPipeline`` is the object the simulator, ``vinerow replay`` and the ROS
+motion node share (docs/architecture.md, "Data flow"):
+
+    cloud (camera optical frame)
+      -> perception.plane.fit_plane         Plane, or "no measurement" (InvalidCloud / PlaneNotFound)
+      -> geometry.wall_from_plane           WallMeasurement in base_link
+      -> sanity checks                      tilted planes, too few inliers, absurd distances
+      -> estimation.filters                 RowEstimate (thesis KF, CV KF, or none)
+      -> control.<controller>               VelocityCommand + Decision + reason
+
+A frame that gives no plane never raises: it becomes ``wall=None`` with the
+reason in ``FrameResult.error``, the filter predicts, and the controller
+slows and eventually stops.  Configuration errors and broken inputs that are
+not a camera frame's fault (time going backwards) still raise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vinerow.config import CameraMount
+from vinerow.control.output import ControlOutput
+from vinerow.control.rows import Mission, MissionConfig
+from vinerow.control.safety import SafetyConfig, wall_danger
+from vinerow.control.thesis import ThesisController, ThesisControllerConfig
+from vinerow.control.tracking import TrackingConfig, TrackingController
+from vinerow.errors import ConfigError, InputError, InvalidCloud, PlaneNotFound
+from vinerow.estimation.filters import ConstantVelocityKalman, CVKalmanConfig, ThesisKalman, ThesisKalmanConfig
+from vinerow.geometry import Transform, wall_from_plane
+from vinerow.perception.plane import PlaneConfig, fit_plane
+from vinerow.records import Decision, Plane, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
+
+FILTERS = ("thesis", "cv", "none")
+CONTROLLERS = ("thesis", "tracking", "mission")
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Every setting of the row follower; defaults reproduce the thesis chain (issue 3)."""
+
+    plane: PlaneConfig = field(default_factory=PlaneConfig)  # B.3 crop and RANSAC
+    mount: CameraMount = field(default_factory=CameraMount)  # camera optical frame -> base_link
+    filter: str = "thesis"  # "thesis" (B.7) | "cv" (constant velocity, gated) | "none" (raw walls, as B.4)
+    controller: str = "thesis"  # "thesis" (B.4) | "tracking" | "mission" (tracking + row ends + headland turns)
+    thesis_filter: ThesisKalmanConfig = field(default_factory=ThesisKalmanConfig)
+    cv_filter: CVKalmanConfig = field(default_factory=CVKalmanConfig)
+    thesis_controller: ThesisControllerConfig = field(default_factory=ThesisControllerConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    mission: MissionConfig | None = None  # required for controller="mission"
+    min_inliers: int = 200  # a plane with fewer inliers is "no measurement" (not in the thesis)
+    max_wall_tilt_deg: float = 30.0  # a plane whose normal is further than this from horizontal is not a wall
+
+    def __post_init__(self) -> None:
+        if self.filter not in FILTERS:
+            raise ConfigError(f"PipelineConfig.filter must be one of {FILTERS}, got {self.filter!r}")
+        if self.controller not in CONTROLLERS:
+            raise ConfigError(f"PipelineConfig.controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if self.controller == "mission" and not isinstance(self.mission, MissionConfig):
+            raise ConfigError("PipelineConfig.controller='mission' needs PipelineConfig.mission (a MissionConfig)")
+        if isinstance(self.min_inliers, bool) or not isinstance(self.min_inliers, int) or self.min_inliers < 3:
+            raise ConfigError(f"PipelineConfig.min_inliers must be an integer >= 3, got {self.min_inliers!r}")
+        if not 0 < self.max_wall_tilt_deg <= 90:
+            raise ConfigError(f"PipelineConfig.max_wall_tilt_deg must be in (0, 90], got {self.max_wall_tilt_deg!r}")
+        for name, kind in (("plane", PlaneConfig), ("mount", CameraMount), ("thesis_filter", ThesisKalmanConfig),
+                           ("cv_filter", CVKalmanConfig), ("thesis_controller", ThesisControllerConfig),
+                           ("tracking", TrackingConfig)):
+            if not isinstance(getattr(self, name), kind):
+                raise ConfigError(f"PipelineConfig.{name} must be a {kind.__name__}")
+
+    @property
+    def safety(self) -> SafetyConfig:
+        """The safety limits of the selected controller."""
+        if self.controller == "thesis":
+            return self.thesis_controller.safety
+        if self.controller == "mission" and self.mission is not None:
+            return self.mission.tracking.safety
+        return self.tracking.safety
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """Everything one frame produced; ``error`` says why it gave no usable measurement ("" if it did)."""
+
+    stamp_s: float
+    plane: Plane | None
+    wall: WallMeasurement | None
+    estimate: RowEstimate | None
+    command: VelocityCommand
+    decision: Decision
+    reason: str
+    error: str
+    row_side: int | None = None  # mission only: index of the row side being followed or turned into
+    phase: str = ""  # mission only: "follow", "turn", "done", ...
+
+
+class RowPipeline:
+    """The row follower, one frame at a time (pure: time and randomness come in)."""
+
+    def __init__(self, config: PipelineConfig = PipelineConfig(), rng: np.random.Generator | None = None) -> None:
+        if not isinstance(config, PipelineConfig):
+            raise ConfigError(f"config must be a PipelineConfig, got {type(config).__name__}")
+        self.config = config
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self.camera_to_base = Transform.from_mount(config.mount)
+        self.reset()
+
+    def reset(self) -> None:
+        """Fresh filter and controller (a new run)."""
+        c = self.config
+        self._last_s: float | None = None
+        self.filter: ThesisKalman | ConstantVelocityKalman | None = None
+        if c.filter == "thesis":
+            self.filter = ThesisKalman(c.thesis_filter)
+        elif c.filter == "cv":
+            self.filter = ConstantVelocityKalman(c.cv_filter)
+        tracking = c.tracking
+        if c.filter == "thesis":
+            # the thesis filter's covariance is not in physical units (Q, R tuned by hand): do not slow on it
+            tracking = replace(tracking, slow_sigma_m=None)
+        self.controller: ThesisController | TrackingController | Mission
+        if c.controller == "thesis":
+            self.controller = ThesisController(c.thesis_controller)
+        elif c.controller == "tracking":
+            self.controller = TrackingController(tracking)
+        else:
+            assert c.mission is not None
+            mission = c.mission
+            if c.filter == "thesis":
+                mission = replace(mission, tracking=replace(mission.tracking, slow_sigma_m=None))
+            self.controller = Mission(mission)
+
+    def reset_filter(self) -> None:
+        """Forget the filter's state only (for example when a new row side starts)."""
+        if self.filter is not None:
+            self.filter.reset()
+
+    # --- the stages -------------------------------------------------------------------------
+
+    def fit(self, points: NDArray[np.floating], stamp_s: float) -> tuple[Plane | None, WallMeasurement | None, str]:
+        """Plane and wall of one cloud, or ``(None, None, why)``."""
+        try:
+            plane = fit_plane(points, self.config.plane, self._rng)
+        except (InvalidCloud, PlaneNotFound) as exc:
+            return None, None, f"{type(exc).__name__}: {exc}"
+        wall, error = self._wall(plane, stamp_s)
+        return plane, wall, error
+
+    def _wall(self, plane: Plane, stamp_s: float) -> tuple[WallMeasurement | None, str]:
+        c = self.config
+        if plane.inliers < c.min_inliers:
+            return None, f"plane has {plane.inliers} inliers < {c.min_inliers}: no measurement"
+        try:
+            wall = wall_from_plane(plane, self.camera_to_base, stamp_s)
+        except InputError as exc:
+            return None, f"bad plane: {exc}"
+        tilt = math.degrees(math.asin(min(1.0, abs(float(wall.normal_base[2])))))
+        if tilt > c.max_wall_tilt_deg:
+            return None, f"plane normal {tilt:.1f} deg from horizontal > {c.max_wall_tilt_deg:g}: not a wall"
+        return wall, ""
+
+    def process_cloud(self, points: NDArray[np.floating], stamp_s: float, pose: Pose2D | None = None) -> FrameResult:
+        """A camera frame ``(H, W, 3)`` or ``(N, 3)`` in the camera optical frame -> command.
+
+        ``pose`` (odometry, base_link in odom) is needed by the mission controller only.
+        """
+        self._check_stamp(stamp_s)
+        plane, wall, error = self.fit(points, stamp_s)
+        return self._run(plane, wall, error, float(stamp_s), pose)
+
+    def process_wall(self, wall: WallMeasurement | None, stamp_s: float, pose: Pose2D | None = None) -> FrameResult:
+        """A wall already measured elsewhere (the ROS motion node's ``wall`` message), or None."""
+        self._check_stamp(stamp_s)
+        if wall is not None and not isinstance(wall, WallMeasurement):
+            raise InputError(f"wall must be a WallMeasurement or None, got {type(wall).__name__}")
+        return self._run(None, wall, "" if wall is not None else "no wall measurement", float(stamp_s), pose)
+
+    def _check_stamp(self, stamp_s: float) -> None:
+        if not isinstance(stamp_s, (int, float)) or not math.isfinite(stamp_s):
+            raise InputError(f"stamp must be a finite number of seconds, got {stamp_s!r}")
+        if self._last_s is not None and stamp_s < self._last_s:
+            raise InputError(f"time went backwards: frame stamp {stamp_s:.6f} s after {self._last_s:.6f} s")
+        self._last_s = float(stamp_s)
+
+    def _run(
+        self, plane: Plane | None, wall: WallMeasurement | None, error: str, stamp_s: float, pose: Pose2D | None
+    ) -> FrameResult:
+        c = self.config
+        usable = wall
+        if wall is not None:
+            reason, _ = wall_danger(wall, c.safety)
+            if reason:
+                usable = None  # the filter never sees absurd or dangerous walls; the controller does
+                error = reason
+        estimate = self.filter.update(usable, stamp_s) if self.filter is not None else None
+        row_side: int | None = None
+        phase = ""
+        if isinstance(self.controller, Mission):
+            if pose is None:
+                raise InputError("the mission controller needs the odometry pose with every frame")
+            m = self.controller.step(estimate, wall, pose, stamp_s)
+            out = ControlOutput(m.command, m.decision, m.reason)
+            row_side, phase = m.row_side, m.phase
+            if m.reset_filter:
+                self.reset_filter()
+        else:
+            out = self.controller.step(estimate, wall, stamp_s)
+        return FrameResult(
+            stamp_s=stamp_s,
+            plane=plane,
+            wall=wall,
+            estimate=estimate,
+            command=out.command,
+            decision=out.decision,
+            reason=out.reason,
+            error=error,
+            row_side=row_side,
+            phase=phase,
+        )

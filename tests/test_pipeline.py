@@ -1,0 +1,182 @@
+"""RowPipeline: clouds and walls through plane fit, filter and controller; bad frames never raise."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vinerow.config import CameraMount
+from vinerow.control.rows import MissionConfig, RowSide
+from vinerow.control.safety import SafetyConfig
+from vinerow.control.tracking import TrackingConfig
+from vinerow.errors import ConfigError, InputError
+from vinerow.geometry import Transform
+from vinerow.pipeline import FrameResult, PipelineConfig, RowPipeline
+from vinerow.records import Decision, Pose2D, WallMeasurement
+
+CAM_TO_BASE = Transform.from_mount(CameraMount())
+
+
+def wall_cloud(distance_m: float, yaw_deg: float, h: int = 48, w: int = 64, noise_m: float = 0.0,
+               rng: np.random.Generator | None = None) -> np.ndarray:
+    """An organized (H, W, 3) cloud of a vertical wall on the robot's right, in the camera optical frame.
+
+    The robot is yawed ``yaw_deg`` from the wall and base_link is ``distance_m`` from it.
+    """
+    psi = math.radians(yaw_deg)
+    n_base = np.array([-math.sin(psi), -math.cos(psi), 0.0])  # away from the robot, towards the wall
+    n_cam = CAM_TO_BASE.rotation.inv().apply(n_base)
+    offset = distance_m - float(n_base @ CAM_TO_BASE.translation)  # n_cam . p_cam = offset on the wall
+    fx = w / (2 * math.tan(math.radians(87 / 2)))  # D435 depth field of view 87 x 58 deg
+    fy = h / (2 * math.tan(math.radians(58 / 2)))
+    u, v = np.meshgrid(np.arange(w) - w / 2 + 0.5, np.arange(h) - h / 2 + 0.5)
+    rays = np.stack([u / fx, v / fy, np.ones_like(u)], axis=-1)
+    t = offset / (rays @ n_cam)
+    pts = rays * t[..., None]
+    if noise_m and rng is not None:
+        pts = pts + rng.normal(0, noise_m, pts.shape)
+    return pts.astype(np.float32)
+
+
+def wall(distance_m: float, heading_deg: float, stamp_s: float = 0.0) -> WallMeasurement:
+    h = math.radians(heading_deg)
+    n = np.array([-math.sin(h), -math.cos(h), 0.0])
+    return WallMeasurement(
+        stamp_s=stamp_s,
+        distance_m=distance_m,
+        thesis_distance_m=math.hypot(distance_m, 0.7),
+        nx=float(n[0]),
+        heading_deg=heading_deg,
+        normal_base=n,
+        point_base=np.array([0.0, -distance_m, 0.7]),
+    )
+
+
+def test_a_cloud_of_a_known_wall_gives_its_distance_and_heading() -> None:
+    pipe = RowPipeline(PipelineConfig(filter="none"))
+    res = pipe.process_cloud(wall_cloud(0.6, 4.0), 0.0)
+    assert isinstance(res, FrameResult)
+    assert res.error == ""
+    assert res.wall is not None
+    assert res.wall.distance_m == pytest.approx(0.6, abs=1e-3)
+    assert res.wall.heading_deg == pytest.approx(4.0, abs=0.05)
+    assert res.decision is Decision.RIGHT_ROT  # nose 4 deg away from the wall: nx = -0.07 < -nx_in
+
+
+def test_thesis_chain_converges_to_go_straight_from_x0(rng: np.random.Generator) -> None:
+    pipe = RowPipeline(rng=rng)
+    decisions = []
+    for k in range(60):
+        res = pipe.process_cloud(wall_cloud(0.6, 0.0, noise_m=0.002, rng=rng), k / 30)
+        decisions.append(res.decision)
+    assert decisions[0] is Decision.GO_CLOSER  # x0 has d = 1.5 m (B.7 line 21)
+    assert decisions[-1] is Decision.GO_STRAIGHT
+    assert res.estimate is not None
+    assert res.estimate.distance_m == pytest.approx(0.6, abs=0.01)
+
+
+def test_tracking_with_cv_filter_on_clouds(rng: np.random.Generator) -> None:
+    pipe = RowPipeline(PipelineConfig(filter="cv", controller="tracking"), rng=rng)
+    for k in range(10):
+        res = pipe.process_cloud(wall_cloud(0.7, 0.0, noise_m=0.002, rng=rng), k / 30)
+    assert res.decision in (Decision.TRACK, Decision.SLOW)
+    assert res.command.vx_mps > 0
+    assert res.command.wz_radps < 0  # 10 cm too far from the wall on the right: steer right
+
+
+@pytest.mark.parametrize(
+    ("cloud", "text"),
+    [
+        (np.full((48, 64, 3), np.nan, dtype=np.float32), "InvalidCloud"),
+        (np.zeros((10, 2)), "InvalidCloud"),
+        (np.zeros((0, 3)), "InvalidCloud"),
+    ],
+)
+def test_bad_frames_are_no_measurement_not_exceptions(cloud: np.ndarray, text: str) -> None:
+    pipe = RowPipeline()
+    res = pipe.process_cloud(cloud, 0.0)
+    assert res.plane is None
+    assert res.wall is None
+    assert text in res.error
+    assert res.decision is Decision.STOP  # nothing seen yet: never start blind
+    assert res.command.is_zero
+
+
+def test_ground_plane_is_not_a_wall() -> None:
+    # a horizontal plane 0.2 m below the camera (y down in the optical frame), inside the crop
+    x, z = np.meshgrid(np.linspace(-0.5, 0.5, 60), np.linspace(0.2, 0.9, 40))
+    cloud = np.stack([x, np.full_like(x, 0.2), z], axis=-1).astype(np.float32)
+    res = RowPipeline().process_cloud(cloud, 0.0)
+    assert res.wall is None
+    assert "not a wall" in res.error
+
+
+def test_lost_camera_slows_then_stops_after_the_blind_limit(rng: np.random.Generator) -> None:
+    cfg = PipelineConfig(filter="cv", controller="tracking",
+                         tracking=TrackingConfig(safety=SafetyConfig(max_blind_distance_m=0.5)))
+    pipe = RowPipeline(cfg, rng=rng)
+    t = 0.0
+    for _ in range(5):
+        res = pipe.process_cloud(wall_cloud(0.6, 0.0), t)
+        t += 1 / 30
+    assert res.decision is Decision.TRACK
+    blocked = np.full((48, 64, 3), np.nan, dtype=np.float32)  # camera blocked: no depth at all
+    res = pipe.process_cloud(blocked, t)
+    assert res.decision is Decision.SLOW
+    assert 0 < res.command.vx_mps < 0.5
+    for _ in range(300):
+        t += 1 / 30
+        res = pipe.process_wall(None, t)
+        if res.decision is Decision.STOP:
+            break
+    assert res.decision is Decision.STOP
+    assert "lost row" in res.reason
+    assert res.command.is_zero
+    # and it stays stopped while nothing is seen
+    assert pipe.process_cloud(blocked, t + 1).decision is Decision.STOP
+
+
+def test_absurd_wall_is_kept_from_the_filter_and_reported() -> None:
+    pipe = RowPipeline(PipelineConfig(filter="cv", controller="tracking"))
+    for k in range(30):
+        pipe.process_wall(wall(0.6, 0.0, k / 30), k / 30)
+    res = pipe.process_wall(wall(5.0, 0.0, 1.0), 1.0)
+    assert "absurd" in res.error
+    assert res.estimate is not None
+    assert not res.estimate.measured
+    assert res.estimate.distance_m == pytest.approx(0.6, abs=0.01)
+    assert res.decision is Decision.SLOW
+    res = pipe.process_wall(wall(0.6, 80.0, 1.1), 1.1)
+    assert res.decision is Decision.STOP
+    assert "in front" in res.reason
+
+
+def test_mission_controller_needs_a_pose() -> None:
+    side = RowSide((0.0, 0.0), (20.0, 0.0))
+    pipe = RowPipeline(PipelineConfig(filter="cv", controller="mission", mission=MissionConfig(sides=(side,))))
+    res = pipe.process_wall(wall(0.6, 0.0), 0.0, pose=Pose2D(0.0, 0.6, 0.0))
+    assert res.row_side == 0
+    assert res.phase == "follow"
+    with pytest.raises(InputError):
+        pipe.process_wall(wall(0.6, 0.0), 0.1)
+
+
+def test_config_and_input_errors() -> None:
+    with pytest.raises(ConfigError):
+        PipelineConfig(filter="ekf")
+    with pytest.raises(ConfigError):
+        PipelineConfig(controller="mpc")
+    with pytest.raises(ConfigError):
+        PipelineConfig(controller="mission")
+    with pytest.raises(ConfigError):
+        PipelineConfig(min_inliers=0)
+    pipe = RowPipeline()
+    with pytest.raises(InputError):
+        pipe.process_wall(wall(0.6, 0.0), math.nan)
+    with pytest.raises(InputError):
+        pipe.process_wall("wall", 0.0)  # type: ignore[arg-type]
+    pipe.process_wall(wall(0.6, 0.0), 1.0)
+    with pytest.raises(InputError):
+        pipe.process_wall(wall(0.6, 0.0), 0.5)
