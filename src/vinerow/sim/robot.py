@@ -17,7 +17,9 @@ and a time step and returns the new :class:`RobotState` (ground truth):
    wheel's position; the body twist is the least-squares fit of the four
    wheel ground velocities along their *actual* angles
    (:func:`~vinerow.vehicle.kinematics.fit_twist`), so unequal slip or wheels
-   still steering make the robot drift as a real one does.
+   still steering make the robot drift as a real one does.  A soil that
+   cannot carry the wheel (``SoilError``) leaves it stuck: slip 1, sunk to
+   the axle.  Slips are cached per (soil, wheel load).
 4. The pose integrates that twist exactly (circular arc over the step).
 5. Encoders count ``ticks_per_turn`` per wheel revolution, up when the wheel
    rolls forward, floored to whole ticks (quantisation), optionally with a
@@ -299,7 +301,10 @@ class SimRobot:
             self._slip_model = _default_slip_model()
         try:
             slip, sink = self._slip_model(soil, self._g.wheel_radius_m, self._g.wheel_width_m, load_n)
-        except SoilError as exc:
+        except SoilError:
+            # the soil cannot carry the wheel: it sinks to the axle and spins in place (stuck)
+            slip, sink = 1.0, self._g.wheel_radius_m
+        except ConfigError as exc:
             raise SimulationError(f"wheel-soil model failed: {exc}") from exc
         if not (math.isfinite(slip) and math.isfinite(sink)):
             raise SimulationError(f"wheel-soil model returned non-finite slip/sinkage ({slip}, {sink})")

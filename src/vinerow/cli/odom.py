@@ -1,0 +1,96 @@
+"""``vinerow odom FILE.csv [--json] [--plot FILE]``: wheel odometry from an encoder log."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from vinerow.cli._common import existing_file, print_json
+from vinerow.errors import InputError
+from vinerow.estimation.odometry import CSV_HEADER, OdometryResult, odometry_from_lines
+
+DESCRIPTION = f"""\
+Dead-reckon the robot's pose from a wheel-encoder log (thesis Appendix B.6, corrected).
+The CSV needs the header `{",".join(CSV_HEADER)}`: stamp in seconds, the four encoder
+counters (RL, RR, FR, FL; counting up when that wheel rolls forward; 32-bit wrap-around is
+handled), the steering mode in force (2wd, 4wd, side, circ) and the thesis steering word W
+(-1 right, 0 straight, 1 left at the 30 deg lock; in side mode -1 = sideways, 0 = wheels
+straight).  Malformed lines, repeated or backwards stamps and counter glitches are skipped,
+counted and reported on stderr.  Prints the final pose (start at 0, 0, 0)."""
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = subparsers.add_parser(
+        "odom",
+        help="wheel odometry from an encoder CSV log",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("file", type=existing_file, metavar="FILE.csv", help="encoder log")
+    parser.add_argument("--json", action="store_true", help="print one JSON object: x, y, yaw, skipped, ...")
+    parser.add_argument("--plot", type=Path, metavar="FILE", help="save a plot of the path (png, pdf, svg)")
+    parser.set_defaults(func=run)
+
+
+def _plot(result: OdometryResult, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 6))
+    ax.plot(result.path[:, 0], result.path[:, 1], "-", lw=1.2, label="odometry")
+    ax.plot(result.path[:1, 0], result.path[:1, 1], "go", label="start")
+    ax.plot(result.path[-1:, 0], result.path[-1:, 1], "rs", label="end")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+    ax.set_title(f"wheel odometry ({result.lines} lines, {result.skipped} skipped)")
+    try:
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot write the plot {path}: {exc}") from None
+    finally:
+        plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> int:
+    path: Path = args.file
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read {path}: {exc}") from None
+    result = odometry_from_lines(text.splitlines())
+    if result.skipped:
+        print(f"vinerow odom: warning: {result.skipped} of {result.lines} lines skipped", file=sys.stderr)
+        for reason in result.warnings[:10]:
+            print(f"  {reason}", file=sys.stderr)
+        if len(result.warnings) > 10:
+            print(f"  ... and {len(result.warnings) - 10} more", file=sys.stderr)
+    if args.plot is not None:
+        _plot(result, args.plot)
+    pose = result.final.pose
+    if args.json:
+        print_json(
+            {
+                "x": pose.x_m,
+                "y": pose.y_m,
+                "yaw": pose.yaw_rad,
+                "skipped": result.skipped,
+                "lines": result.lines,
+                "distance_m": result.final.distance_m,
+                "stamp": result.final.stamp_s,
+                "covariance": result.final.covariance,
+            }
+        )
+    else:
+        print(
+            f"x = {pose.x_m:.4f} m  y = {pose.y_m:.4f} m  yaw = {pose.yaw_rad:.4f} rad "
+            f"({math.degrees(pose.yaw_rad):.2f} deg)  distance = {result.final.distance_m:.3f} m  "
+            f"lines = {result.lines}  skipped = {result.skipped}"
+        )
+    return 0

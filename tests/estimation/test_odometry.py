@@ -1,0 +1,249 @@
+"""Encoder odometry: per-mode ICR kinematics, exact arcs, bad data handling, accuracy against SimRobot."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vinerow.config import RobotGeometry
+from vinerow.errors import ConfigError, LogFormatError, VehicleError
+from vinerow.estimation.odometry import (
+    EncoderReading,
+    OdometryConfig,
+    WheelOdometry,
+    arc_displacement,
+    format_encoder_line,
+    mode_basis,
+    odometry_from_lines,
+    parse_encoder_line,
+    unwrap_delta,
+)
+from vinerow.records import DriveCommand, SteeringMode
+from vinerow.sim.robot import SimRobot
+
+M = SteeringMode
+G = RobotGeometry()
+TPM = G.ticks_per_turn / (2 * math.pi * G.wheel_radius_m)  # ticks per metre of rim
+LOCK = math.radians(30)
+
+
+def reading(t: float, d: tuple[float, float, float, float], mode: SteeringMode = M.TWO_WD, w: float = 0.0):  # type: ignore[no-untyped-def]
+    return EncoderReading(t, tuple(round(x * TPM) for x in d), mode, w)  # type: ignore[arg-type]
+
+
+def test_straight_line() -> None:
+    odo = WheelOdometry()
+    assert odo.update(reading(0.0, (0, 0, 0, 0))) is None  # the first reading is the reference
+    est = odo.update(reading(1.0, (1.0, 1.0, 1.0, 1.0)))
+    assert est is not None
+    assert est.pose.x_m == pytest.approx(1.0, abs=1e-3)
+    assert est.pose.y_m == 0.0
+    assert est.vx_mps == pytest.approx(1.0, abs=1e-3)
+    assert est.distance_m == pytest.approx(1.0, abs=1e-3)
+
+
+def test_side_and_its_straight_wheels_variant() -> None:
+    odo = WheelOdometry()
+    odo.update(reading(0.0, (0, 0, 0, 0), M.SIDE, -1))
+    est = odo.update(reading(1.0, (0.5, 0.5, 0.5, 0.5), M.SIDE, -1))
+    assert est is not None
+    assert est.pose.y_m == pytest.approx(0.5, abs=1e-3)  # counts up = rolling towards +y
+    est = odo.update(reading(2.0, (1.0, 1.0, 1.0, 1.0), M.SIDE, 0))  # B.6: side with W = 0 drives forward
+    assert est is not None
+    assert est.pose.x_m == pytest.approx(0.5, abs=1e-3)
+
+
+def test_circ_quarter_turn_both_ways() -> None:
+    r = math.hypot(0.58, 0.75) / 2
+    arc = r * math.pi / 2
+    odo = WheelOdometry()
+    odo.update(reading(0.0, (0, 0, 0, 0), M.CIRC, -1))
+    est = odo.update(reading(1.0, (-arc, arc, arc, -arc), M.CIRC, -1))
+    assert est is not None
+    assert est.pose.yaw_rad == pytest.approx(math.pi / 2, abs=1e-3)
+    assert est.pose.x_m == pytest.approx(0.0, abs=1e-12)
+    est = odo.update(reading(2.0, (0.0, 0.0, 0.0, 0.0), M.CIRC, -1))
+    assert est is not None
+    assert est.pose.yaw_rad == pytest.approx(0.0, abs=1e-3)
+
+
+def test_two_wd_arc_matches_the_icr_geometry() -> None:
+    a, k = mode_basis(M.TWO_WD, 1.0, G)
+    radius = 0.29 + 0.75 / math.tan(LOCK)  # B.6 cir2wd[1]
+    assert a[2] == pytest.approx(1 / radius)
+    # rear wheels: |R -+ T/2| / R; fronts: sqrt(L^2 + (R -+ T/2)^2) / R, as B.6's W = 1 branch (left turn)
+    assert k == pytest.approx(
+        [(radius - 0.29) / radius, (radius + 0.29) / radius,
+         math.hypot(0.75, radius + 0.29) / radius, math.hypot(0.75, radius - 0.29) / radius]
+    )
+    a4, k4 = mode_basis(M.FOUR_WD, -1.0, G)
+    r4 = -(0.29 + 0.375 / math.tan(LOCK))
+    assert a4 == pytest.approx([1.0, 0.0, 1 / r4])
+    assert k4[0] == pytest.approx(math.hypot(0.375, r4 - 0.29) / abs(r4))  # RL outer on a right turn
+
+
+def test_backwards_in_a_turn_goes_backwards() -> None:
+    # B.6 takes |dst| so reversing in a turn integrated as forward; vinerow keeps the sign
+    _, k = mode_basis(M.TWO_WD, 1.0, G)
+    odo = WheelOdometry()
+    odo.update(reading(0.0, (0, 0, 0, 0), M.TWO_WD, 1))
+    est = odo.update(reading(1.0, tuple(-0.3 * k), M.TWO_WD, 1))  # type: ignore[arg-type]
+    assert est is not None
+    assert est.pose.x_m < 0
+    assert est.pose.yaw_rad < 0
+
+
+@settings(max_examples=80, derandomize=True, deadline=None)
+@given(ax=st.floats(-1, 1), ay=st.floats(-1, 1), aw=st.floats(-3, 3), s=st.floats(-2, 2))
+def test_arc_is_exact_against_fine_integration(ax: float, ay: float, aw: float, s: float) -> None:
+    a = np.array([ax, ay, aw])
+    dx, dy, dth = arc_displacement(a, s)
+    n = 4000
+    x = y = th = 0.0
+    h = s / n
+    for _i in range(n):
+        mid = th + 0.5 * aw * h
+        x += (math.cos(mid) * ax - math.sin(mid) * ay) * h
+        y += (math.sin(mid) * ax + math.cos(mid) * ay) * h
+        th += aw * h
+    assert (dx, dy, dth) == pytest.approx((x, y, th), abs=1e-6)
+
+
+def test_wraparound() -> None:
+    assert unwrap_delta(-(2**31) + 5, 2**31 - 5) == 10
+    assert unwrap_delta(2**31 - 5, -(2**31) + 5) == -10
+    assert unwrap_delta(3, 1, bits=16) == 2
+    odo = WheelOdometry()
+    base = 2**31 - 100
+    odo.update(EncoderReading(0.0, (base,) * 4))
+    n = 1000  # 100 ticks to the wrap, then 900 more
+    wrapped = ((base + n + 2**31) % 2**32) - 2**31
+    est = odo.update(EncoderReading(1.0, (wrapped,) * 4))
+    assert est is not None
+    assert est.pose.x_m == pytest.approx(n * G.metres_per_tick)
+
+
+def test_repeated_backwards_and_glitch_lines_are_skipped_without_a_jump() -> None:
+    odo = WheelOdometry()
+    odo.update(reading(0.0, (0, 0, 0, 0)))
+    odo.update(reading(1.0, (0.5,) * 4))
+    assert odo.update(reading(1.0, (0.6,) * 4)) is None  # repeated stamp
+    assert odo.update(reading(0.5, (0.55,) * 4)) is None  # backwards
+    assert odo.update(EncoderReading(1.5, (10**8,) * 4)) is None  # glitch: 10^8 ticks in 0.5 s
+    est = odo.update(reading(2.0, (1.0,) * 4))
+    assert est is not None
+    assert est.pose.x_m == pytest.approx(1.0, abs=1e-3)  # nothing lost, nothing jumped
+    assert odo.skipped == 3
+    assert "repeated" in odo.warnings[0]
+    assert "backwards" in odo.warnings[1]
+    assert "implausible" in odo.warnings[2]
+
+
+def test_counter_reset_is_reseated_after_repeated_jumps() -> None:
+    odo = WheelOdometry(OdometryConfig(reseat_after=2))
+    odo.update(reading(0.0, (0, 0, 0, 0)))
+    odo.update(reading(1.0, (1.0,) * 4))
+    jump = 10**9
+    odo.update(EncoderReading(2.0, (jump,) * 4))
+    odo.update(EncoderReading(3.0, (jump,) * 4))  # second jump in a row: new reference
+    est = odo.update(EncoderReading(4.0, (jump + round(0.5 * TPM),) * 4))
+    assert est is not None
+    assert est.pose.x_m == pytest.approx(1.5, abs=1e-3)
+
+
+def test_bad_readings_are_skipped() -> None:
+    odo = WheelOdometry()
+    assert odo.update(EncoderReading(math.nan, (0, 0, 0, 0))) is None
+    assert odo.update(EncoderReading(0.0, (0, 0, 0))) is None  # type: ignore[arg-type]
+    assert odo.update(EncoderReading(0.0, (0, 0, 0, 0), M.TWO_WD, 3.0)) is None
+    assert odo.skipped == 3
+    with pytest.raises(VehicleError):
+        mode_basis(M.TWO_WD, math.nan, G)
+    with pytest.raises(ConfigError):
+        OdometryConfig(counter_bits=7)
+    with pytest.raises(ConfigError):
+        OdometryConfig(max_wheel_speed_mps=0.0)
+
+
+def test_covariance_grows_and_stays_symmetric() -> None:
+    odo = WheelOdometry()
+    odo.update(reading(0.0, (0, 0, 0, 0), M.TWO_WD, 1))
+    _, k = mode_basis(M.TWO_WD, 1.0, G)
+    traces = []
+    for i in range(1, 30):
+        odo.update(reading(float(i), tuple(0.2 * i * k), M.TWO_WD, 1))  # type: ignore[arg-type]
+        p = odo.covariance
+        assert p == pytest.approx(p.T)
+        assert np.all(np.linalg.eigvalsh(p) >= -1e-15)
+        traces.append(np.trace(p))
+    assert all(b > a for a, b in itertools.pairwise(traces))
+
+
+def test_csv_line_round_trip_and_errors() -> None:
+    r = EncoderReading(1.25, (1, -2, 3, 2**31 - 1), M.SIDE, -1.0)
+    assert parse_encoder_line(format_encoder_line(r)) == r
+    bad_lines = (
+        "1,2,3", "x,1,2,3,4,2wd,0", "1,1,2,3,4,3wd,0", "1,1,2,3,4,2wd,2", "nan,1,2,3,4,2wd,0", "1,1.5,2,3,4,2wd,0"
+    )
+    for bad in bad_lines:
+        with pytest.raises(LogFormatError):
+            parse_encoder_line(bad)
+
+
+def test_log_header_errors() -> None:
+    with pytest.raises(LogFormatError, match="empty"):
+        odometry_from_lines([])
+    with pytest.raises(LogFormatError, match="header"):
+        odometry_from_lines(["time,a,b,c,d,mode,steer", "0,0,0,0,0,2wd,0"])
+    with pytest.raises(LogFormatError, match="no usable"):
+        odometry_from_lines(["stamp,RL,RR,FR,FL,mode,steer", "garbage"])
+
+
+# ------------------------------------------------------------ against SimRobot
+def _run(mode: SteeringMode, steer: float, speed: float, distance: float, noise: float = 0.0) -> tuple[float, float]:
+    from vinerow.sim.robot import SimRobotConfig
+
+    robot = SimRobot(SimRobotConfig(encoder_noise_ticks=noise), rng=np.random.default_rng(3))
+    dt = 0.05
+    for _ in range(round(6.0 / dt)):  # wheels into the mode and steering angle first
+        robot.step(DriveCommand(mode, 0.0, steer), dt)
+    odo = WheelOdometry()
+    odo.update(robot.encoder_reading())
+    travelled = 0.0
+    while travelled < distance:
+        s = robot.step(DriveCommand(mode, speed, steer), dt)
+        travelled += abs(s.speed_mps) * dt  # rim distance (circ: wheel travel)
+        odo.update(robot.encoder_reading())
+    truth, est = robot.state.pose, odo.pose
+    pos_err = math.hypot(truth.x_m - est.x_m, truth.y_m - est.y_m)
+    yaw_err = abs(math.atan2(math.sin(truth.yaw_rad - est.yaw_rad), math.cos(truth.yaw_rad - est.yaw_rad)))
+    return pos_err / travelled, math.degrees(yaw_err)
+
+
+@pytest.mark.parametrize(
+    ("mode", "steer", "speed"),
+    [
+        (M.TWO_WD, LOCK, 0.5),  # 2wd turning with the 30 deg steering
+        (M.TWO_WD, -LOCK, -0.4),  # reversing in a right turn
+        (M.TWO_WD, 0.0, 0.8),
+        (M.FOUR_WD, LOCK, 0.5),
+        (M.FOUR_WD, -LOCK, 0.5),
+        (M.SIDE, 0.0, -0.3),
+        (M.CIRC, 0.0, 0.4),  # 30 m of wheel travel
+    ],
+)
+def test_accuracy_against_sim_ground_truth_30_m(mode: SteeringMode, steer: float, speed: float) -> None:
+    rel, yaw_deg = _run(mode, steer, speed, 30.0)
+    assert rel < 0.005  # issue 4: < 0.5 % of the distance
+    assert yaw_deg < 1.0  # and < 1 degree
+
+
+def test_accuracy_with_encoder_read_jitter() -> None:
+    rel, yaw_deg = _run(M.FOUR_WD, LOCK, 0.5, 30.0, noise=1.0)
+    assert rel < 0.005
+    assert yaw_deg < 1.0
