@@ -148,3 +148,207 @@ def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: st
     assert np.all((pc[:, 2] > 0.1) & (pc[:, 2] < 1.0) & (pc[:, 1] > -0.6) & (pc[:, 1] < 0.3))
     for c in (walls, stats, cropped):
         c.close()
+
+
+def start_robot_state_publisher(start_node: Any) -> None:
+    import rosgraph
+
+    from vinerow.ros.launch import robot_state_publisher_path
+    from vinerow.ros.urdf import robot_urdf
+
+    rsp = robot_state_publisher_path()
+    assert rsp is not None, "robot_state_publisher missing: apt-get install ros-robot-state-publisher"
+    rosgraph.Master("/pytest").setParam("/robot_description", robot_urdf())
+    start_node(cmd=[rsp])
+
+
+def wall_msg(rospy: Any, camera_distance_m: float, normal_away: Any) -> Any:
+    from vinerow.ros.messages import wall_class
+
+    m = wall_class()()
+    m.header.stamp = rospy.Time.now()
+    m.header.frame_id = "LatCam_depth_optical_frame"
+    m.distance = camera_distance_m
+    m.normal_vector = list(normal_away)
+    return m
+
+
+def test_motion_node_decisions_from_walls_via_urdf_tf(ros_node: Any, roscore: str, start_node: Any) -> None:
+    """Walls in the camera frame -> tf (URDF via robot_state_publisher) -> thesis controller -> cmd_vel."""
+    rospy = ros_node
+    from geometry_msgs.msg import PointStamped, Twist
+
+    from vinerow.ros.messages import wall_class
+
+    start_robot_state_publisher(start_node)
+    proc = start_node("motion", "__name:=motion_test", "_filter:=none")
+    decisions = Collector(rospy, "/motion_test/decision", String)
+    cmds = Collector(rospy, "/cmd_vel", Twist)
+    points = Collector(rospy, "/wallinfo/base_frame/point", PointStamped)
+    pub = rospy.Publisher("/wallinfo/LatCam_frame", wall_class(), queue_size=10)
+    wait_until(lambda: "/motion_test" in subscribers(roscore, "/wallinfo/LatCam_frame"), 30, "motion node")
+    wait_until(lambda: pub.get_num_connections() > 0, 10, "connection to the motion node")
+
+    def phase(camera_distance_m: float, normal: Any, n: int = 15) -> dict[str, Any]:
+        before = len(decisions.take())
+        for _ in range(n):
+            pub.publish(wall_msg(rospy, camera_distance_m, normal))
+            time.sleep(1 / 30)
+        wait_until(lambda: len(decisions.take()) >= before + n - 2, 10, "decisions")
+        return json.loads(decisions.take()[-1].data)
+
+    # bad walls first: two-component normal, non-unit normal -> dropped, node alive
+    pub.publish(wall_msg(rospy, 0.3, [1.0, 0.0]))
+    pub.publish(wall_msg(rospy, 0.3, [0.0, 0.0, 3.0]))
+    time.sleep(0.3)
+    # the camera looks right from y = -0.29 m: a parallel wall 0.31 m from the camera is 0.60 m from base_link
+    straight = phase(0.31, [0.0, 0.0, 1.0])
+    assert straight["decision"] == "goStraight", straight
+    assert straight["distance_m"] == pytest.approx(0.60, abs=1e-6)
+    assert cmds.take()[-1].linear.x == pytest.approx(0.2)
+    pt = points.take()[-1].point
+    assert (pt.x, pt.y, pt.z) == pytest.approx((0.0, -0.6, 0.7), abs=1e-6)  # B.4: the wall point in base_link
+    closer = phase(0.60, [0.0, 0.0, 1.0])  # 0.89 m: too far -> goCloser (linear.y = -0.2, towards the wall)
+    assert closer["decision"] == "goCloser", closer
+    assert cmds.take()[-1].linear.y == pytest.approx(-0.2)
+    # nose turned towards the wall by 15 deg: nx out of band -> rotate away
+    h = math.radians(15.0)
+    turned = phase(0.31, [math.sin(h), 0.0, math.cos(h)])
+    assert turned["decision"] in ("rightRot", "leftRot"), turned
+    assert abs(turned["nx"]) == pytest.approx(math.sin(h), abs=1e-6)
+    # walls stop: the 10 Hz timer reports "no measurement" and the controller slows, then stops
+    time.sleep(1.5)
+    silent = json.loads(decisions.take()[-1].data)
+    assert silent["decision"] in ("slow", "stop", "goStraight"), silent
+    assert silent["distance_m"] is None
+    assert alive(proc)
+    for c in (decisions, cmds, points):
+        c.close()
+
+
+def joy(rospy: Any, axes: dict[int, float] | None = None, buttons: tuple[int, ...] = ()) -> Any:
+    from vinerow.ros.messages import joy_msg
+
+    a = [0.0] * 8
+    a[4] = a[5] = 1.0  # triggers at rest
+    for i, v in (axes or {}).items():
+        a[i] = v
+    b = [0] * 15
+    for i in buttons:
+        b[i] = 1
+    return joy_msg(rospy.Time.now(), a, b)
+
+
+def test_joy_node_handshake_auto_mode_and_record_toggle(ros_node: Any, roscore: str, start_node: Any,
+                                                        tmp_path: Path) -> None:
+    rospy = ros_node
+    from geometry_msgs.msg import Twist
+
+    from vinerow.io.bags import bag_topics
+    from vinerow.ros.messages import robo_io_class
+
+    record_dir = tmp_path / "bags"
+    proc = start_node("joy", "__name:=joy_test", f"_record_dir:={record_dir}",
+                      "_record_topics:=[/robo_explorer/state, /cmd_vel]")
+    status = Collector(rospy, "/joy_test/status", String)
+    out = Collector(rospy, "/robo_explorer/cmd_vel", Twist)
+    io = Collector(rospy, "/robo_explorer/io_status", robo_io_class())
+    state = Collector(rospy, "/robo_explorer/state", String)
+    jpub = rospy.Publisher("/joy", __import__("sensor_msgs.msg", fromlist=["Joy"]).Joy, queue_size=10)
+    cpub = rospy.Publisher("/cmd_vel", Twist, queue_size=1)
+    wait_until(lambda: "/joy_test" in subscribers(roscore, "/joy"), 30, "joy node")
+    wait_until(lambda: jpub.get_num_connections() > 0 and cpub.get_num_connections() > 0, 10, "connections")
+    wait_until(lambda: len(state.take()) > 0, 10, "the state")
+    assert state.take()[-1].data == "2wd"
+
+    def hold(seconds: float, **kw: Any) -> None:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < seconds:
+            jpub.publish(joy(rospy, **kw))
+            plan = Twist()
+            plan.linear.x = 0.2  # the motion node's goStraight
+            cpub.publish(plan)
+            time.sleep(0.05)
+
+    def last_status() -> dict[str, Any]:
+        return json.loads(status.take()[-1].data)
+
+    jpub.publish(__import__("sensor_msgs.msg", fromlist=["Joy"]).Joy())  # empty Joy: malformed, dropped
+    hold(0.4)
+    assert not last_status()["armed"]
+    assert all(t.linear.x == 0.0 for t in out.take())
+    hold(0.4, axes={4: -1.0, 5: -1.0})  # both triggers fully pressed (B.5 line 69)
+    hold(0.4, buttons=(0,))  # then A
+    hold(0.3)
+    assert last_status()["armed"], last_status()
+    hold(0.3, buttons=(7,))  # RB: auto mode (B.5 line 130)
+    hold(1.2)
+    st = last_status()
+    assert st["auto"], st
+    assert out.take()[-1].linear.x == pytest.approx(0.2 * 300.0)  # PWM = V * Vmax, ramped up (B.5)
+    assert out.take()[-1].angular.z == pytest.approx(0.0)
+    # B: record on -> a real rosbag record runs, the light shows it
+    hold(0.3, buttons=(1,))
+    hold(2.0)
+    wait_until(lambda: last_status()["recording"], 5, "recording")
+    assert io.take()[-1].out_0
+    wait_until(lambda: any(record_dir.glob("*.bag.active")), 10, "rosbag record output")
+    hold(0.3, buttons=(1,))
+    hold(0.5)
+    wait_until(lambda: not last_status()["recording"], 10, "recording to stop")
+    assert not io.take()[-1].out_0
+    wait_until(lambda: any(record_dir.glob("*.bag")), 10, "the closed bag")
+    (bag,) = list(record_dir.glob("*.bag"))
+    topics = {t.topic for t in bag_topics(bag)}
+    assert "/cmd_vel" in topics
+    assert alive(proc)
+    for c in (status, out, io, state):
+        c.close()
+
+
+def test_odom_node_known_encoder_sequence_and_garbled_strings(ros_node: Any, roscore: str,
+                                                              start_node: Any) -> None:
+    rospy = ros_node
+    import tf2_ros
+    from nav_msgs.msg import Odometry
+
+    from vinerow.config import RobotGeometry
+
+    buf = tf2_ros.Buffer()
+    _listener = tf2_ros.TransformListener(buf)
+    proc = start_node("odom", "__name:=odom_test")
+    odom = Collector(rospy, "/robo_explorer/odom", Odometry)
+    enc = rospy.Publisher("/robo_explorer/enc", String, queue_size=100)
+    st = rospy.Publisher("/robo_explorer/state", String, queue_size=1, latch=True)
+    wait_until(lambda: "/odom_test" in subscribers(roscore, "/robo_explorer/enc"), 30, "odom node")
+    wait_until(lambda: enc.get_num_connections() > 0 and st.get_num_connections() > 0, 10, "connections")
+    st.publish(String(data="2wd"))
+    time.sleep(0.3)
+    lines = [f"{100.0 + 0.1 * i:.3f}, {100 * i}, {100 * i}, {100 * i}, {100 * i}, {i}" for i in range(10)]
+    garbled = ["hello", "1.0, 2, 3", "101.05, a, b, c, d, 1", "nan, 1, 2, 3, 4, 5", ""]
+    for i, line in enumerate(lines):
+        enc.publish(String(data=line))
+        if i == 4:
+            for g in garbled:
+                enc.publish(String(data=g))
+        time.sleep(0.02)
+    wait_until(lambda: len(odom.take()) >= 9, 10, "odometry")
+    o = odom.take()[-1]
+    expected_x = 900 * RobotGeometry().metres_per_tick  # 9 intervals of 100 ticks on every wheel, straight
+    assert o.pose.pose.position.x == pytest.approx(expected_x, rel=1e-6)
+    assert o.pose.pose.position.y == pytest.approx(0.0, abs=1e-9)
+    assert o.twist.twist.linear.x == pytest.approx(100 * RobotGeometry().metres_per_tick / 0.1, rel=1e-3)
+    assert o.header.frame_id == "odom"
+    assert o.child_frame_id == "base_link"
+    # the tf odom -> base_link is broadcast too
+    enc.publish(String(data=f"{101.0:.3f}, 1000, 1000, 1000, 1000, 10"))
+    x_tf = 1000 * RobotGeometry().metres_per_tick
+
+    def tf_x() -> float:
+        if not buf.can_transform("odom", "base_link", rospy.Time(0)):
+            return math.nan
+        return float(buf.lookup_transform("odom", "base_link", rospy.Time(0)).transform.translation.x)
+
+    wait_until(lambda: abs(tf_x() - x_tf) < 1e-6, 10, "tf odom -> base_link at the last pose")
+    assert alive(proc)
+    odom.close()

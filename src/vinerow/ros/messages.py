@@ -168,9 +168,14 @@ def command_from_twist(msg: Any) -> VelocityCommand:
 
 
 def robo_io_from_status(io: Any) -> Any:
-    """robo_explorer/robo_io of the vehicle layer's IoStatus (light -> out_0, out_1..out_3)."""
+    """robo_explorer/robo_io of the vehicle layer's IoStatus.
+
+    ``out_0`` is the light: on when the light is switched on or while a bag
+    is being recorded (so the operator sees that it records; the thesis
+    blinked it once on start and twice on stop, B.5 lines 96-118).
+    """
     msg = robo_io_class()()
-    msg.out_0 = bool(getattr(io, "light", False))
+    msg.out_0 = bool(getattr(io, "light", False)) or bool(getattr(io, "record", False))
     msg.out_1 = bool(getattr(io, "out_1", False))
     msg.out_2 = bool(getattr(io, "out_2", False))
     msg.out_3 = bool(getattr(io, "out_3", False))
@@ -202,6 +207,29 @@ def joy_msg(stamp: Any, axes: Any, buttons: Any, frame_id: str = "") -> Any:
     m.axes = [float(a) for a in axes]
     m.buttons = [int(b) for b in buttons]
     return m
+
+
+# --- encoders -------------------------------------------------------------------------
+
+
+def parse_enc_string(text: str) -> tuple[float, tuple[int, int, int, int], int]:
+    """``"stamp, RL, RR, FR, FL, count"`` (B.6 line 22, /robo_explorer/enc) -> (stamp_s, ticks, count).
+
+    Raises :class:`InputError` for anything else (wrong field count, non-numbers, non-integral ticks).
+    """
+    parts = [p.strip() for p in str(text).split(",")]
+    if len(parts) != 6:
+        raise InputError(f"encoder string needs 6 comma-separated fields (stamp, RL, RR, FR, FL, count), "
+                         f"got {len(parts)}: {str(text)[:80]!r}")
+    try:
+        stamp = float(parts[0])
+        nums = [float(p) for p in parts[1:]]
+    except ValueError:
+        raise InputError(f"encoder string has a non-number: {str(text)[:80]!r}") from None
+    if not (math.isfinite(stamp) and all(math.isfinite(v) and v == int(v) for v in nums)):
+        raise InputError(f"encoder string needs a finite stamp and whole tick counts: {str(text)[:80]!r}")
+    t = [int(v) for v in nums]
+    return stamp, (t[0], t[1], t[2], t[3]), t[4]
 
 
 # --- odometry ------------------------------------------------------------------------
