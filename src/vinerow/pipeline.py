@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from vinerow.config import CameraMount
 from vinerow.control.output import ControlOutput
@@ -30,9 +30,11 @@ from vinerow.control.rows import Mission, MissionConfig
 from vinerow.control.safety import SafetyConfig, wall_danger
 from vinerow.control.thesis import ThesisController, ThesisControllerConfig
 from vinerow.control.tracking import TrackingConfig, TrackingController
+from vinerow.control.wallfollow import WallFollower, WallFollowerConfig
 from vinerow.errors import ConfigError, InputError, InvalidCloud, PlaneNotFound
 from vinerow.estimation.filters import ConstantVelocityKalman, CVKalmanConfig, ThesisKalman, ThesisKalmanConfig
 from vinerow.geometry import Transform, wall_from_plane
+from vinerow.perception.laser import region_minima
 from vinerow.perception.plane import PlaneConfig, fit_plane
 from vinerow.records import Decision, Plane, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
 
@@ -222,3 +224,22 @@ class RowPipeline:
             row_side=row_side,
             phase=phase,
         )
+
+
+class LaserWallFollower:
+    """The thesis laser wall follower (B.1) on raw scans: region minima, then :class:`WallFollower`.
+
+    Call :meth:`process_scan` when a scan arrives and :meth:`tick` at the
+    follower's 20 Hz rate (``follower.period_s``) to get the command.
+    """
+
+    def __init__(self, config: WallFollowerConfig = WallFollowerConfig()) -> None:  # noqa: B008
+        self.follower = WallFollower(config)
+
+    def process_scan(self, ranges: ArrayLike, stamp_s: float) -> ControlOutput:
+        c = self.follower.config
+        self.follower.update_regions(region_minima(ranges, c.max_range_m, faithful=c.faithful), stamp_s)
+        return self.follower.command(stamp_s)
+
+    def tick(self, stamp_s: float) -> ControlOutput:
+        return self.follower.command(stamp_s)
