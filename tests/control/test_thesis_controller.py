@@ -1,5 +1,7 @@
 """The B.4 hysteresis controller against a literal transcription of the listing."""
 
+# ruff: noqa: SIM108 - the Listing class keeps the thesis's if-tree shape on purpose
+
 from __future__ import annotations
 
 import math
@@ -52,10 +54,19 @@ class Listing:
                             self.d_flg = True
                             vel_msg = "goStraight"
                     else:
-                        vel_msg = "goStraight" if self.d_flg else "goFurther" if d < d_des - d_in else "goCloser"
+                        if self.d_flg:
+                            vel_msg = "goStraight"
+                        else:
+                            if d < d_des - d_in:
+                                vel_msg = "goFurther"
+                            else:
+                                vel_msg = "goCloser"
                 else:
                     self.d_flg = False
-                    vel_msg = "goFurther" if d < d_des - d_out else "goCloser"
+                    if d < d_des - d_out:
+                        vel_msg = "goFurther"
+                    else:
+                        vel_msg = "goCloser"
             else:
                 if self.nx_flg:
                     if abs(d - d_des) < d_out:
@@ -66,15 +77,30 @@ class Listing:
                                 self.d_flg = True
                                 vel_msg = "goStraight"
                         else:
-                            vel_msg = "goStraight" if self.d_flg else "goFurther" if d < d_des - d_in else "goCloser"
+                            if self.d_flg:
+                                vel_msg = "goStraight"
+                            else:
+                                if d < d_des - d_in:
+                                    vel_msg = "goFurther"
+                                else:
+                                    vel_msg = "goCloser"
                     else:
                         self.d_flg = False
-                        vel_msg = "goFurther" if d < d_des - d_out else "goCloser"
+                        if d < d_des - d_out:
+                            vel_msg = "goFurther"
+                        else:
+                            vel_msg = "goCloser"
                 else:
-                    vel_msg = "rightRot" if nx < 0 else "leftRot"
+                    if nx < 0:
+                        vel_msg = "rightRot"
+                    else:
+                        vel_msg = "leftRot"
         else:
             self.nx_flg = False
-            vel_msg = "rightRot" if nx < 0 else "leftRot"
+            if nx < 0:
+                vel_msg = "rightRot"
+            else:
+                vel_msg = "leftRot"
         return vel_msg
 
 

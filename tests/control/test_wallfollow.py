@@ -25,7 +25,11 @@ def listing_state(front: float, fleft: float, fright: float, d: float = 1.5) -> 
         return 2
     elif front > d and fleft < d and fright > d:
         return 0
-    elif (front < d and fleft > d and fright < d) or (front < d and fleft < d and fright > d) or (front < d and fleft < d and fright < d):
+    elif front < d and fleft > d and fright < d:  # noqa: SIM114 - kept case by case as the listing
+        return 1
+    elif front < d and fleft < d and fright > d:  # noqa: SIM114
+        return 1
+    elif front < d and fleft < d and fright < d:
         return 1
     elif front > d and fleft < d and fright < d:
         return 0
