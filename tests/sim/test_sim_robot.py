@@ -99,6 +99,19 @@ def test_mode_change_turns_the_wheels_without_moving() -> None:
     assert s.vx_mps == pytest.approx(0.0, abs=1e-12)
 
 
+def test_steering_moves_at_the_steer_rate_with_ackermann_wheels() -> None:
+    r = SimRobot()
+    s = r.step(DriveCommand(M.TWO_WD, 0.0, LOCK), 0.1)
+    assert s.steer_rad == pytest.approx(math.radians(6.0))  # 60 deg/s
+    assert s.wheel_angles_rad == pytest.approx(wheel_angles(M.TWO_WD, math.radians(6.0), G))
+    assert r.encoder_reading().steer == pytest.approx(0.2)  # measured: 6 of 30 deg
+    assert r.encoder_reading(measured_steer=False).steer == pytest.approx(1.0)  # the command, as B.6 logs it
+    s = drive_for(r, DriveCommand(M.TWO_WD, 0.0, LOCK), 1.0)
+    assert s.steer_rad == pytest.approx(LOCK)
+    drive_for(r, DriveCommand(M.SIDE, 0.0), 6.0)
+    assert r.encoder_reading().steer == -1.0  # B.5 side: W = -1
+
+
 def test_mode_change_angles_move_linearly() -> None:
     r = SimRobot()
     s = r.step(DriveCommand(M.CIRC, 0.0), 2.5)

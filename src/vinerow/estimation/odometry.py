@@ -2,7 +2,9 @@
 
 Input per reading: a stamp, the four encoder counters (order RL, RR, FR, FL,
 counting up when that wheel rolls forward), the steering mode in force over
-the interval that ends at this reading and the steering word ``W`` (the
+the interval that ends at this reading and the steering word ``W`` at this
+reading (in 2wd/4wd the mean of the interval's two ends is used when the
+mode did not change) (the
 thesis ``/robo_explorer/cmd_vel`` ``angular.z``: -1 right, 0 straight, +1
 left at the 30 deg lock; vinerow's continuous steering sends fractions).
 
@@ -196,7 +198,7 @@ class WheelOdometry:
             self.skip(f"need four counters, got {len(reading.ticks)}")
             return None
         try:
-            a, k = mode_basis(reading.mode, reading.steer, self._g)
+            mode_basis(reading.mode, reading.steer, self._g)
         except VehicleError as exc:
             self.skip(f"stamp {reading.stamp_s}: {exc}")
             return None
@@ -230,6 +232,11 @@ class WheelOdometry:
                 self.skip(f"stamp {reading.stamp_s}: implausible counter jump {deltas.astype(int).tolist()}; skipped")
             return None
         self._glitches = 0
+        # the steering in force over the interval: the mean of its ends when the mode did not change
+        # (second order for a steering that moves between readings; B.6 takes the latest W)
+        steered = reading.mode in (SteeringMode.TWO_WD, SteeringMode.FOUR_WD) and ref.mode is reading.mode
+        steer = 0.5 * (ref.steer + reading.steer) if steered else reading.steer
+        a, k = mode_basis(reading.mode, steer, self._g)
         kk = float(k @ k)
         s = float(k @ d) / kk
         resid = d - k * s

@@ -9,10 +9,11 @@ and a time step and returns the new :class:`RobotState` (ground truth):
    (linearly); it does not move meanwhile.  Commands arriving during a
    change wait for it to finish.
 2. In a mode, the speed follows the command limited by ``max_accel_mps2``
-   and the wheels steer towards the commanded angles at ``steer_rate_radps``.
+   and the steering angle (2wd/4wd: the inner front wheel, the others set by
+   the Ackermann linkage) moves towards the command at ``steer_rate_radps``.
 3. The motor controller spins each wheel at the rim speed that realises the
-   command exactly (:func:`vinerow.vehicle.kinematics.wheel_commands`, at the
-   step's mean speed).  On soil, each wheel's ground speed is
+   command exactly at the steering angle reached
+   (:func:`vinerow.vehicle.kinematics.wheel_commands`, at the step's mean speed).  On soil, each wheel's ground speed is
    ``r omega (1 - slip)`` with the slip of the wheel-soil model at that
    wheel's position; the body twist is the least-squares fit of the four
    wheel ground velocities along their *actual* angles
@@ -109,7 +110,7 @@ class RobotState:
     wheel_slip: FloatArray  # (4,) 0 = pure rolling, 1 = spinning in place
     sinkage_m: FloatArray  # (4,)
     speed_mps: float = 0.0  # the drive speed (DriveCommand.speed_mps units) reached
-    steer_rad: float = 0.0  # the steering command in force (2wd / 4wd)
+    steer_rad: float = 0.0  # steering angle reached (2wd / 4wd, inner front wheel; the command runs ahead)
 
     @property
     def settled_mode(self) -> SteeringMode | None:
@@ -165,7 +166,8 @@ class SimRobot:
         self._x, self._y, self._th = start.x_m, start.y_m, start.yaw_rad
         self._mode = SteeringMode.TWO_WD
         self._speed = 0.0
-        self._steer = 0.0
+        self._steer = 0.0  # steering angle reached (inner front wheel), moves at steer_rate
+        self._steer_cmd = 0.0
         self._angles = np.zeros(4)
         self._transition: tuple[SteeringMode, FloatArray, FloatArray, float] | None = None  # target, from, to, t
         self._ticks_f = np.zeros(4)
@@ -179,11 +181,18 @@ class SimRobot:
     def state(self) -> RobotState:
         return self._state
 
-    def encoder_reading(self) -> EncoderReading:
-        """The current counters as an odometry reading, with the mode and the thesis steering word W."""
+    def encoder_reading(self, measured_steer: bool = True) -> EncoderReading:
+        """The current counters as an odometry reading, with the mode and the thesis steering word W.
+
+        With ``measured_steer`` W comes from the actual inner front wheel angle
+        (a robot with steering-angle feedback); otherwise it is the command,
+        as the thesis logs it, which runs ahead of the wheels while they turn.
+        """
         s = self._state
-        # B.5: side (sideways) and circ publish angular.z = -1
-        word = s.steer_rad / steer_limit_rad(self._g) if s.mode in _STEERED else -1.0
+        if s.mode not in _STEERED:
+            return EncoderReading(s.stamp_s, s.encoder_ticks, s.mode, -1.0)  # B.5: side and circ send W = -1
+        lock = steer_limit_rad(self._g)
+        word = (s.steer_rad if measured_steer else self._steer_cmd) / lock
         return EncoderReading(s.stamp_s, s.encoder_ticks, s.mode, word)
 
     # ------------------------------------------------------------------ step
@@ -209,7 +218,7 @@ class SimRobot:
             if v0 == 0.0:
                 target_angles = wheel_angles(drive.mode, 0.0, self._g)
                 self._transition = (drive.mode, self._angles.copy(), target_angles, 0.0)
-                self._steer = 0.0
+                self._steer = self._steer_cmd = 0.0
                 self._advance_transition(dt_s)
                 self._no_motion(soil_at)
                 self._state = self._make_state()
@@ -218,12 +227,10 @@ class SimRobot:
         else:
             target = 0.0 if drive.transitioning else drive.speed_mps
             v1 = _toward(v0, target, dv)
-            steer = clip_steer(drive.steer_rad, self._g) if self._mode in _STEERED else 0.0
-            self._steer = steer
-            want = wheel_angles(self._mode, steer, self._g)
-            step = cfg.steer_rate_radps * dt_s
-            pairs = zip(self._angles, want, strict=True)
-            self._angles = np.array([_toward(float(a), float(w), step) for a, w in pairs])
+            # one steering linkage: the Ackermann angle moves at steer_rate, all wheels follow it
+            self._steer_cmd = clip_steer(drive.steer_rad, self._g) if self._mode in _STEERED else 0.0
+            self._steer = _toward(self._steer, self._steer_cmd, cfg.steer_rate_radps * dt_s)
+            self._angles = wheel_angles(self._mode, self._steer, self._g)
         self._speed = v1
         self._move(0.5 * (v0 + v1), dt_s, soil_at)
         self._state = self._make_state()
