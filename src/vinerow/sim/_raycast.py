@@ -148,38 +148,68 @@ def resolve(hits: np.ndarray, row: int, n: int, z0: float, k: float, texture: np
     return math.inf, CLASS_NONE
 
 
-@nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
-def render_depth(depth: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: float, py: float, z0: float,
-                 cos_yaw: float, sin_yaw: float, hbx: np.ndarray, hby: np.ndarray, slope: np.ndarray,
-                 hlen: np.ndarray, level: bool, t_max: float, z_clip: float, segs: np.ndarray,
-                 circles: np.ndarray, texture: np.ndarray, cell_inv: float,
-                 hitbuf: np.ndarray, counts: np.ndarray) -> None:  # pragma: no cover - compiled
-    """Noise-free depth (camera z, m; inf for none) of pixel rows v0..v1-1 and the class of each hit.
+def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: float, py: float, z0: float,
+                  cos_yaw: float, sin_yaw: float, hbx: np.ndarray, hby: np.ndarray, slope: np.ndarray,
+                  inv_hlen: np.ndarray, ground_t: np.ndarray, xn: np.ndarray, yn: np.ndarray, level: bool,
+                  t_max: float, z_clip: float,
+                  segs: np.ndarray, circles: np.ndarray, texture: np.ndarray, cell_inv: float,
+                  hitbuf: np.ndarray, counts: np.ndarray, min_z: float, max_z: float, sigma_coef: float,
+                  fb: float, p_drop: float, far_drop: float, p_speckle: float, p_float: float,
+                  normal_tab: np.ndarray, uniform_tab: np.ndarray,
+                  offsets: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Ray-cast image rows v0..v1-1 and write the organized cloud ``out`` (H, W, 3) float32 (NaN: no depth).
 
     ``hbx, hby`` (H, W): horizontal unit direction of each pixel ray in
     base_link; ``slope`` (H, W): vertical rise per horizontal metre;
-    ``hlen`` (H, W): horizontal length of the ray direction with camera z = 1.
-    ``hitbuf`` (W, MAX_HITS, HIT_FIELDS) and ``counts`` (W,) are scratch.
-    For a level camera the 2D casts run once per column, then the pixels are
-    resolved row by row (contiguous memory).
+    ``inv_hlen`` (H, W): 1 / horizontal length of the ray direction with
+    camera z = 1; ``ground_t`` (H, W): horizontal distance at which the ray
+    meets the ground ``z0 / -slope`` (inf if it looks up), precomputed;
+    ``xn, yn``: the pinhole ray ``(xn[u], yn[v], 1)``.  ``hitbuf`` (W,
+    MAX_HITS, HIT_FIELDS) and ``counts`` (W,) are scratch.  For a level
+    camera the 2D casts run once per column, then the pixels are resolved
+    row by row (contiguous memory, no transcendental function per pixel).
+
+    Sensor model per pixel (random numbers read sequentially from tables at
+    the frame's random ``offsets``): the pixel drops with probability
+    ``p_drop + far_drop (z / max_z)^2``; ``z += sigma_coef z^2 N(0, 1)``;
+    ``p_speckle`` of the pixels get a uniform random depth in [min_z, max_z];
+    ``p_float`` of the post pixels get a stereo mismatch of 8 to 24 px of
+    disparity (``fb = f_x * baseline``), so their depth floats in front.
     """
-    w = depth.shape[1]
+    h = out.shape[0]
+    w = out.shape[1]
     th = texture.shape[1]
     tw = texture.shape[2]
-    for v in range(v0, v1):
-        if v == v0 or not level:
+    mask = normal_tab.shape[0] - 1
+    nan = np.float32(np.nan)
+    if level:
+        for u in nb.prange(w):
+            bx = hbx[v0, u]
+            by = hby[v0, u]
+            counts[u] = cast_2d(px, py, cos_yaw * bx - sin_yaw * by, sin_yaw * bx + cos_yaw * by, t_max, segs,
+                                circles, hitbuf, u)
+    for v in nb.prange(h):
+        if v < v0 or v >= v1:
+            for u in range(w):
+                out[v, u, 0] = nan
+                out[v, u, 1] = nan
+                out[v, u, 2] = nan
+                klass[v, u] = CLASS_NONE
+            continue
+        if not level:  # serial only (the caller never runs a tilted camera in parallel)
             for u in range(w):
                 bx = hbx[v, u]
                 by = hby[v, u]
                 counts[u] = cast_2d(px, py, cos_yaw * bx - sin_yaw * by, sin_yaw * bx + cos_yaw * by, t_max, segs,
                                     circles, hitbuf, u)
         for u in range(w):
+            n = counts[u]
             k = slope[v, u]
-            t_ground = z0 / (-k) if k < 0.0 else math.inf
-            # first real hit among the column's sorted 2D hits (inlined: this is the per-pixel hot loop)
+            t_ground = ground_t[v, u]
+            # first real hit among the sorted 2D hits (inlined: this is the per-pixel hot loop)
             t_hit = math.inf
             cls = CLASS_NONE
-            for i in range(counts[u]):
+            for i in range(n):
                 t = hitbuf[u, i, 0]
                 if t >= t_ground:
                     break
@@ -203,65 +233,38 @@ def render_depth(depth: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: flo
             if cls == CLASS_NONE and t_ground < math.inf:
                 t_hit = t_ground
                 cls = CLASS_GROUND
-            zc = t_hit / hlen[v, u]
-            if zc > z_clip:
-                depth[v, u] = math.inf
-                klass[v, u] = CLASS_NONE
-            else:
-                depth[v, u] = zc
-                klass[v, u] = cls
-
-
-@nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
-def finish_cloud(depth: np.ndarray, klass: np.ndarray, v0: int, v1: int, xn: np.ndarray, yn: np.ndarray,
-                 min_z: float, max_z: float, sigma_coef: float, fb: float, p_drop: float, far_drop: float,
-                 p_speckle: float, p_float: float, normal_tab: np.ndarray, uniform_tab: np.ndarray,
-                 offsets: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
-    """Noise, dropouts and artefacts from lookup tables, then the organized cloud ``out`` (H, W, 3) float32.
-
-    ``sigma = sigma_coef z^2``; a pixel drops with probability
-    ``p_drop + far_drop (z / max_z)^2``; ``p_speckle`` of the pixels get a
-    random depth in [min_z, max_z]; ``p_float`` of the post pixels get a
-    stereo mismatch of a few pixels of disparity (repetitive pattern).
-    """
-    h = depth.shape[0]
-    w = depth.shape[1]
-    mask = normal_tab.shape[0] - 1
-    nan = np.float32(np.nan)
-    for v in range(h):
-        inside = v0 <= v < v1
-        for u in range(w):
-            if not inside:
-                out[v, u, 0] = nan
-                out[v, u, 1] = nan
-                out[v, u, 2] = nan
-                continue
-            z = depth[v, u]
+            zc = t_hit * inv_hlen[v, u]
+            ok = zc <= z_clip and min_z <= zc <= max_z
+            if not ok:
+                cls = CLASS_NONE
+            klass[v, u] = cls
             p = v * w + u
-            ok = min_z <= z <= max_z
             if ok:
-                r1 = uniform_tab[(offsets[1] + p * offsets[4]) & mask]
-                zf = z / max_z
-                if r1 < p_drop + far_drop * zf * zf:
+                zf = zc / max_z
+                if uniform_tab[(offsets[1] + p) & mask] < p_drop + far_drop * zf * zf:
                     ok = False
             if ok:
-                z = z + sigma_coef * z * z * normal_tab[(offsets[0] + p * offsets[4]) & mask]
-                r2 = uniform_tab[(offsets[2] + p * offsets[4]) & mask]
+                zc = zc + sigma_coef * zc * zc * normal_tab[(offsets[0] + p) & mask]
+                r2 = uniform_tab[(offsets[2] + p) & mask]
                 if r2 < p_speckle:
-                    z = min_z + (max_z - min_z) * uniform_tab[(offsets[3] + p * offsets[4]) & mask]
-                elif klass[v, u] == CLASS_POST and r2 < p_speckle + p_float:
-                    shift = 8.0 + 16.0 * uniform_tab[(offsets[3] + p * offsets[4]) & mask]
-                    z = fb / (fb / z + shift)
-                if z < min_z:
+                    zc = min_z + (max_z - min_z) * uniform_tab[(offsets[3] + p) & mask]
+                elif cls == CLASS_POST and r2 < p_speckle + p_float:
+                    shift = 8.0 + 16.0 * uniform_tab[(offsets[3] + p) & mask]
+                    zc = fb / (fb / zc + shift)
+                if zc < min_z:
                     ok = False
             if ok:
-                out[v, u, 0] = np.float32(z * xn[u])
-                out[v, u, 1] = np.float32(z * yn[v])
-                out[v, u, 2] = np.float32(z)
+                out[v, u, 0] = np.float32(zc * xn[u])
+                out[v, u, 1] = np.float32(zc * yn[v])
+                out[v, u, 2] = np.float32(zc)
             else:
                 out[v, u, 0] = nan
                 out[v, u, 1] = nan
                 out[v, u, 2] = nan
+
+
+render_cloud = nb.njit(**_JIT)(_render_cloud)
+render_cloud_parallel = nb.njit(parallel=True, **_JIT)(_render_cloud)
 
 
 @nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]

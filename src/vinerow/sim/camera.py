@@ -33,7 +33,7 @@ from vinerow.records import FloatArray, Pose2D
 from vinerow.sim import _raycast
 from vinerow.sim.world import World
 
-TABLE_SIZE = 1 << 18
+TABLE_SIZE = 1 << 19  # more entries than pixels: no value repeats within a frame
 
 
 @dataclass(frozen=True)
@@ -159,11 +159,17 @@ def cull(segs: FloatArray, circles: FloatArray, px: float, py: float, reach_m: f
 
 
 class DepthCamera:
-    """The D435 on the robot: ray directions precomputed once, one :meth:`render` per frame."""
+    """The D435 on the robot: ray directions precomputed once, one :meth:`render` per frame.
+
+    ``crop``: render only what a consumer cropping to that box can use
+    (unless ``render(full=True)``).  ``parallel``: split the image rows over
+    numba's threads (see docs/simulator.md for when it pays).
+    """
 
     def __init__(self, config: CameraConfig = CameraConfig(), mount: CameraMount = CameraMount(),  # noqa: B008
-                 crop: CropHint | None = None) -> None:
+                 crop: CropHint | None = None, parallel: bool = False) -> None:
         self.config = config
+        self.parallel = parallel
         self.mount = mount
         self.crop = crop
         self.camera_to_base = Transform.from_mount(mount)
@@ -179,6 +185,13 @@ class DepthCamera:
         self.hbx = np.ascontiguousarray(d_base[..., 0] / hlen)
         self.hby = np.ascontiguousarray(d_base[..., 1] / hlen)
         self.slope = np.ascontiguousarray(d_base[..., 2] / hlen)
+        self.inv_hlen = np.ascontiguousarray(1.0 / hlen)
+        height = float(self.camera_to_base.translation[2])
+        if height <= 0:
+            raise ConfigError(f"camera must be above the ground (base_link z = 0), mount z = {height}")
+        with np.errstate(divide="ignore"):
+            self.ground_t = np.ascontiguousarray(np.where(self.slope < 0, height / np.maximum(-self.slope, 1e-300),
+                                                          np.inf))
         self.level = bool(np.all(np.abs(self.hbx - self.hbx[:1]) < 1e-9) and np.all(np.abs(self.hby - self.hby[:1])
                                                                                    < 1e-9))
         axis = self.camera_to_base.apply_vector(np.array([0.0, 0.0, 1.0]))
@@ -192,7 +205,6 @@ class DepthCamera:
         table_rng = np.random.default_rng(0x0D435)
         self._normal = table_rng.standard_normal(TABLE_SIZE).astype(np.float32)
         self._uniform = table_rng.random(TABLE_SIZE).astype(np.float32)
-        self._depth = np.empty((h, w))
         self._klass = np.zeros((h, w), dtype=np.uint8)
         self._hitbuf = np.empty((w, _raycast.MAX_HITS, _raycast.HIT_FIELDS))
         self._counts = np.zeros(w, dtype=np.int64)
@@ -245,22 +257,21 @@ class DepthCamera:
         ay = s * self._axis[0] + c * self._axis[1]
         segs_all, circles_all = world_segments(world)
         segs, circles = cull(segs_all, circles_all, px, py, t_max, ax, ay, self._half_width)
-        _raycast.render_depth(self._depth, self._klass, v0, v1, px, py, pz, c, s, self.hbx, self.hby,
-                              self.slope, self.hlen, self.level, t_max, z_clip, segs, circles, world.texture,
-                              1.0 / world.texture_cell_m, self._hitbuf, self._counts)
         if rng is None:
-            offsets = np.array([0, 0, 0, 0, 1], dtype=np.int64)
-            p_drop = far = speckle = p_float = 0.0
-            sigma = 0.0
+            offsets = np.zeros(4, dtype=np.int64)
+            p_drop = far = speckle = p_float = sigma = 0.0
         else:
-            offsets = rng.integers(0, TABLE_SIZE, size=5).astype(np.int64)
-            offsets[4] = offsets[4] | 1  # odd stride through the tables
+            # each frame reads the noise tables sequentially (cache friendly) from random starting points
+            offsets = rng.integers(0, TABLE_SIZE, size=4).astype(np.int64)
             p_drop, speckle, p_float = cfg.dropout, cfg.speckle, cfg.post_float
             far = cfg.sunlight_far_dropout if cfg.sunlight else cfg.far_dropout
             sigma = cfg.sigma_coef_per_m
-        _raycast.finish_cloud(self._depth, self._klass, v0, v1, self.xn, self.yn, cfg.min_range_m, max_z, sigma,
-                              cfg.fx_px * cfg.baseline_m, p_drop, far, speckle, p_float, self._normal,
-                              self._uniform, offsets, out)
+        kernel = _raycast.render_cloud_parallel if (self.parallel and self.level) else _raycast.render_cloud
+        kernel(out, self._klass, v0, v1, px, py, pz, c, s, self.hbx, self.hby, self.slope, self.inv_hlen,
+               self.ground_t, self.xn,
+               self.yn, self.level, t_max, z_clip, segs, circles, world.texture, 1.0 / world.texture_cell_m,
+               self._hitbuf, self._counts, cfg.min_range_m, max_z, sigma, cfg.fx_px * cfg.baseline_m, p_drop, far,
+               speckle, p_float, self._normal, self._uniform, offsets)
         return out
 
     @property

@@ -129,3 +129,46 @@ def metrics_table(metrics: dict[str, Any]) -> str:
             text = str(value)
         lines.append(f"{key:<{width}}  {text}")
     return "\n".join(lines)
+
+
+def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m: float, t: FloatArray,
+                     x: FloatArray, y: FloatArray, yaw: FloatArray, side_index: Sequence[int | None],
+                     phase: Sequence[str], tolerance_m: float = 0.1,
+                     bin_m: float = 0.1) -> tuple[list[dict[str, Any]], FloatArray, FloatArray]:
+    """Per row side of a mission: coverage, lateral RMS and time; and all in-row (lateral, heading) errors.
+
+    Coverage is the fraction of the face's length (in ``bin_m`` bins along
+    the row) next to which the robot drove, while on that side (phases
+    ``enter`` / ``follow``), within ``tolerance_m`` of the set distance.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    idx = np.array([-1 if s is None else int(s) for s in side_index])
+    on_side = np.array([p in ("enter", "follow") for p in phase], dtype=bool)
+    dt = np.diff(t, append=t[-1] if len(t) else 0.0)
+    out = []
+    lat_all: list[FloatArray] = []
+    head_all: list[FloatArray] = []
+    for i, (face, fwd) in enumerate(zip(faces, forward, strict=True)):
+        sel = (idx == i) & on_side
+        length = float(face.s_m[-1])
+        nbins = max(1, math.ceil(length / bin_m))
+        if not sel.any():
+            out.append({"name": face.name, "coverage": 0.0, "lateral_error_rms_m": math.nan, "time_s": 0.0})
+            continue
+        err = face_errors(face, x[sel], y[sel], yaw[sel], distance_m, fwd)
+        ok = err.inside & (np.abs(err.lateral_m) <= tolerance_m)
+        bins = np.clip((err.along_m[ok] / bin_m).astype(int), 0, nbins - 1)
+        covered = len(np.unique(bins))
+        inside = err.inside
+        lat_all.append(err.lateral_m[inside])
+        head_all.append(err.heading_rad[inside])
+        out.append({
+            "name": face.name,
+            "coverage": round(covered / nbins, 4),
+            "lateral_error_rms_m": _rms(err.lateral_m[inside]),
+            "lateral_error_max_m": float(np.max(np.abs(err.lateral_m[inside]))) if inside.any() else math.nan,
+            "time_s": round(float(np.sum(dt[sel])), 3),
+        })
+    lat = np.concatenate(lat_all) if lat_all else np.zeros(0)
+    head = np.concatenate(head_all) if head_all else np.zeros(0)
+    return out, lat, head

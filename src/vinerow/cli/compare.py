@@ -1,0 +1,82 @@
+"""``vinerow compare``: run controllers on a suite of scenarios and print one table, write one plot."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from vinerow.cli._common import nonnegative_int, positive_float, print_json
+
+DESCRIPTION = """\
+Run each controller (with its filter) on each scenario of the suite, in closed loop in the
+simulator, and compare the ground-truth lateral error to the canopy face (RMS, 95th percentile,
+max), heading error, mode changes and collisions.  Prints one table and writes compare.png,
+compare.csv and compare.json into --out."""
+
+EPILOG = """\
+examples:
+  vinerow compare
+  vinerow compare --runs thesis/thesis tracking/cv --scenarios straight curved gaps --seed 2 --out cmp
+  vinerow compare --max-time 40 --json"""
+
+DEFAULT_RUNS = ("thesis/thesis", "tracking/cv")
+
+
+def register(subparsers: Any) -> None:
+    from vinerow.sim.scenarios import COMPARE_SUITE
+
+    p = subparsers.add_parser(
+        "compare",
+        help="compare controllers and filters on a suite of simulated scenarios",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--runs", nargs="+", default=list(DEFAULT_RUNS), metavar="CONTROLLER/FILTER",
+                   help=f"controller/filter pairs (default: {' '.join(DEFAULT_RUNS)})")
+    p.add_argument("--scenarios", nargs="+", default=list(COMPARE_SUITE), metavar="NAME",
+                   help=f"scenarios (default: {' '.join(COMPARE_SUITE)})")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="seed (default 0)")
+    p.add_argument("--speed", type=positive_float, default=None, metavar="M_PER_S",
+                   help="forward speed of every controller (default: each controller's)")
+    p.add_argument("--max-time", type=positive_float, default=None, metavar="S",
+                   help="simulated time limit of each run (default: each scenario's)")
+    p.add_argument("--out", type=Path, default=Path("vinerow-compare"), metavar="DIR",
+                   help="output folder (default ./vinerow-compare/)")
+    p.add_argument("--json", action="store_true", help="print the rows as one JSON object")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from vinerow.errors import ConfigError
+    from vinerow.io.report import compare_table, write_compare
+    from vinerow.sim.scenarios import get_scenario, run_scenario
+
+    pairs = []
+    for text in args.runs:
+        controller, _, filt = text.partition("/")
+        pairs.append((controller, filt or "thesis"))
+    for name in args.scenarios:
+        get_scenario(name)
+        if get_scenario(name).mission:
+            raise ConfigError(f"compare runs single-row scenarios; {name!r} is a whole-block mission")
+    rows = []
+    for name in args.scenarios:
+        for controller, filt in pairs:
+            if not args.json:
+                print(f"running {name} with {controller}/{filt} ...", file=sys.stderr, flush=True)
+            res = run_scenario(name, seed=args.seed, controller=controller, filter_name=filt, speed_mps=args.speed,
+                               max_time_s=args.max_time)
+            rows.append({k: res.metrics.get(k) for k in (
+                "scenario", "controller", "filter", "lateral_error_rms_m", "lateral_error_p95_m",
+                "lateral_error_max_m", "heading_error_rms_deg", "mode_changes", "collisions", "end_reason",
+                "sim_time_s", "wall_time_s", "distance_m")})
+    paths = write_compare(rows, args.out)
+    if args.json:
+        print_json({"rows": rows, "plot": str(paths["plot"])})
+    else:
+        print(compare_table(rows))
+        print(f"\nplot: {paths['plot'].resolve()}")
+    return 0

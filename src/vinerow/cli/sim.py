@@ -1,0 +1,104 @@
+"""``vinerow sim``: run the row follower in closed loop in the simulated vineyard and report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from vinerow.cli._common import existing_file, nonnegative_int, positive_float, print_json
+
+DEFAULT_OUT = Path("vinerow-sim")
+
+DESCRIPTION = """\
+Simulate the thesis robot in a virtual vineyard and close the loop through the whole row
+follower: a ray-cast RealSense D435 (640x480 at 30 Hz, noise growing with z^2, dropouts,
+optional outdoor artefacts), the plane fit, a Kalman filter, a controller, the control-joy
+arbiter (10 Hz) and the 4WS vehicle (100 Hz physics).  Time is simulated, never slept; the
+same --seed gives the same run.  With no arguments: the default scenario (follow the left face
+of row 0 of a 4-row block to its end at 0.6 m, firm soil, thesis filter and controller), a
+progress bar on stderr, a metrics table on stdout and a report in ./vinerow-sim/."""
+
+EPILOG = """\
+scenarios: {scenarios}
+
+examples:
+  vinerow sim
+  vinerow sim --scenario curved --controller tracking --filter cv --speed 0.5 --seed 3 --out runs/curved
+  vinerow sim --world my_block.json --json
+  vinerow sim --scenario block --controller mission   # whole block (row ends, headland turns)
+
+--out DIR writes trajectory.csv (t,x,y,yaw,mode,... ground truth, world frame), world.json (the world
+with every canopy face polyline and the followed face), metrics.json, trajectory.png,
+distance_angle.png, timeline.png and report.html.  Exit status 1 if the robot collided."""
+
+
+def register(subparsers: Any) -> None:
+    from vinerow.sim.scenarios import SCENARIOS
+
+    p = subparsers.add_parser(
+        "sim",
+        help="closed-loop simulation of the row follower in a virtual vineyard",
+        description=DESCRIPTION,
+        epilog=EPILOG.format(scenarios=", ".join(SCENARIOS)),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--scenario", default="default", metavar="NAME", help="built-in scenario (default: default)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the world and the noise (default 0)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help=f"output folder (default ./{DEFAULT_OUT}/ unless --json)")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (no table, no bar)")
+    p.add_argument("--world", type=existing_file, default=None, metavar="FILE",
+                   help="a world file (JSON, docs/world-format.md) instead of the scenario's world")
+    p.add_argument("--controller", default=None, metavar="NAME",
+                   help="thesis | tracking | mission (tracking with row ends and headland turns over every row "
+                        "side; default: the scenario's)")
+    p.add_argument("--filter", default=None, metavar="NAME", help="thesis | cv | none (default: the scenario's)")
+    p.add_argument("--speed", type=positive_float, default=None, metavar="M_PER_S",
+                   help="forward speed of the controller (default: thesis 0.2, tracking 0.5)")
+    p.add_argument("--max-time", type=positive_float, default=None, metavar="S",
+                   help="end the run after this much simulated time (default: the scenario's)")
+    p.add_argument("--full-frames", action="store_true",
+                   help="render every pixel to full range (slower; default renders what the crop box can use)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from vinerow.io.report import write_run
+    from vinerow.sim.metrics import metrics_table
+    from vinerow.sim.scenarios import get_scenario, run_scenario
+    from vinerow.sim.world import load_world
+
+    get_scenario(args.scenario)  # unknown names fail before any work
+    world = load_world(args.world) if args.world is not None else None
+    bar = None
+    progress = None
+    if not args.json and not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=100, file=sys.stderr, unit="%", desc="simulating", leave=False,
+                   bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}")
+
+        def progress(t_s: float, total_s: float) -> None:
+            assert bar is not None
+            bar.n = min(100, int(100 * t_s / total_s)) if total_s > 0 else 100
+            bar.refresh()
+    try:
+        result = run_scenario(args.scenario, seed=args.seed, controller=args.controller, filter_name=args.filter,
+                              speed_mps=args.speed, world=world, max_time_s=args.max_time,
+                              full_frames=args.full_frames, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    out_dir: Path | None = args.out if args.out is not None else (None if args.json else DEFAULT_OUT)
+    paths = write_run(result, out_dir) if out_dir is not None else {}
+    if args.json:
+        print_json(result.metrics)
+    else:
+        print(metrics_table(result.metrics))
+        if out_dir is not None:
+            print(f"\nreport: {paths['report'].resolve()}")
+            print(f"files:  {', '.join(p.name for p in paths.values())} in {out_dir.resolve()}")
+    return 1 if result.metrics.get("collisions", 0) else 0

@@ -1,0 +1,201 @@
+"""Built-in scenarios: a world generated from a few parameters, the camera's artefacts, and the run's settings.
+
+``default``: the 4-row block (rows 2.5 m apart, 30 m long, posts every 5 m),
+the robot follows row 0's left face from its start to its end at 0.6 m on
+firm soil with the thesis chain (B.3 plane, B.7 filter, B.4 controller).
+``block``: the whole block, every row side, with the mission controller
+(row ends, headland turns; ``vinerow.control.rows``).  The others are the
+suite of ``vinerow compare``: ``straight``, ``curved``, ``gaps``, ``noisy``
+(rough, porous canopy; speckle and floating depth at posts), ``dropouts``
+(30 % of the depth pixels missing) and ``sun`` (sunlight artefacts).
+
+:func:`run_scenario` builds the world, camera, pipeline, arbiter and robot
+and runs the closed loop; it is what ``vinerow sim`` calls.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from vinerow.errors import ConfigError
+from vinerow.sim.camera import CameraConfig
+from vinerow.sim.loop import LoopConfig, ProgressCallback, SimResult, run_closed_loop
+from vinerow.sim.metrics import row_side_metrics, summarize_errors
+from vinerow.sim.world import CanopySpec, Face, World, WorldSpec, block_spec
+
+CONTROLLERS = ("thesis", "tracking")
+FILTERS = ("thesis", "cv", "none")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    world: Callable[[int], WorldSpec]  # seed -> world
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    controller: str = "thesis"
+    filter: str = "thesis"
+    start_along_m: float = 1.0
+    max_time_s: float = 400.0
+    mission: bool = False
+
+
+GAPS_ROW0 = ((7.0, 8.0), (14.0, 16.0), (22.0, 24.5))
+
+
+def _block(seed: int) -> WorldSpec:
+    return block_spec(seed=seed, name="block")
+
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("default", "follow row 0's left face to its end at 0.6 m, firm soil, thesis chain", _block),
+        Scenario("straight", "straight 30 m row, clean canopy", lambda seed: block_spec(seed=seed, name="straight")),
+        Scenario("curved", "rows bent sideways by 1.5 m over 30 m",
+                 lambda seed: block_spec(seed=seed, curvature_m=1.5, name="curved")),
+        Scenario("gaps", "missing vines: 1 m, 2 m and 2.5 m gaps in the followed row",
+                 lambda seed: block_spec(seed=seed, gaps=[list(GAPS_ROW0)], name="gaps")),
+        Scenario("noisy", "rough porous canopy, speckle and floating depth at the posts",
+                 lambda seed: block_spec(seed=seed, canopy=CanopySpec(relief_m=0.04, porosity=0.2), name="noisy"),
+                 camera=CameraConfig(speckle=0.002, post_float=0.3)),
+        Scenario("dropouts", "30 % of the depth pixels dropped", lambda seed: block_spec(seed=seed, name="dropouts"),
+                 camera=CameraConfig(dropout=0.3)),
+        Scenario("sun", "sunlight: range and fill rate falling", lambda seed: block_spec(seed=seed, name="sun"),
+                 camera=CameraConfig(sunlight=True)),
+        Scenario("block", "the whole 4-row block, every row side, with row ends and headland turns", _block,
+                 controller="tracking", filter="cv", start_along_m=0.0, max_time_s=900.0, mission=True),
+    )
+}
+COMPARE_SUITE = ("straight", "curved", "gaps", "noisy", "dropouts")
+
+
+def get_scenario(name: str) -> Scenario:
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        known = ", ".join(SCENARIOS)
+        raise ConfigError(f"unknown scenario {name!r}; known scenarios: {known}") from None
+
+
+def build_pipeline(controller: str, filter_name: str, speed_mps: float | None, world: World,
+                   rng: np.random.Generator, mission: bool = False) -> Any:
+    """A RowPipeline for a controller and filter name, at the world's followed distance."""
+    from vinerow.pipeline import PipelineConfig, RowPipeline
+
+    d_des = world.spec.follow.distance_m
+    base = PipelineConfig()
+    if controller not in (*CONTROLLERS, "mission"):
+        raise ConfigError(f"unknown controller {controller!r}; known controllers: {', '.join(CONTROLLERS)}")
+    if filter_name not in FILTERS:
+        raise ConfigError(f"unknown filter {filter_name!r}; known filters: {', '.join(FILTERS)}")
+    thesis_c = replace(base.thesis_controller, d_des_m=d_des)
+    tracking = replace(base.tracking, d_des_m=d_des)
+    if speed_mps is not None:
+        thesis_c = replace(thesis_c, straight_speed_mps=speed_mps)
+        tracking = replace(tracking, speed_mps=speed_mps)
+    kwargs: dict[str, Any] = {"thesis_controller": thesis_c, "tracking": tracking}
+    if mission or controller == "mission":
+        kwargs["controller"] = "mission"
+        kwargs["mission"] = _mission_config(world, tracking)
+    else:
+        kwargs["controller"] = controller
+    return RowPipeline(PipelineConfig(filter=filter_name, **kwargs), rng)
+
+
+def block_faces(world: World) -> list[Face]:
+    """Every canopy face of the block in visiting order for a right-looking camera.
+
+    Row 0's left face forwards, row 1's right face backwards in the same
+    alley, row 1's left face forwards, ..., the last row's left (outer) face,
+    then row 0's right (outer) face, reached through the far headland.
+    """
+    n = len(world.spec.rows)
+    order = [world.face(0, "left")]
+    for r in range(1, n):
+        order += [world.face(r, "right"), world.face(r, "left")]
+    order.append(world.face(0, "right"))
+    return order
+
+
+def block_sides(world: World) -> tuple[Any, ...]:
+    """The faces of :func:`block_faces` as ``control.rows.RowSide`` lines (face endpoints, driving order)."""
+    from vinerow.control.rows import RowSide
+
+    d = world.spec.follow.distance_m
+    sides = []
+    for f in block_faces(world):
+        a, b = f.xy[0], f.xy[-1]
+        start, end = (a, b) if f.side == "left" else (b, a)
+        sides.append(RowSide((float(start[0]), float(start[1])), (float(end[0]), float(end[1])), "right", d,
+                             f.name))
+    return tuple(sides)
+
+
+def _mission_config(world: World, tracking: Any) -> Any:
+    from vinerow.control.rows import MissionConfig
+
+    return MissionConfig(sides=block_sides(world), tracking=tracking)
+
+
+def run_scenario(
+    name: str = "default",
+    seed: int = 0,
+    controller: str | None = None,
+    filter_name: str | None = None,
+    speed_mps: float | None = None,
+    world: World | None = None,
+    camera: CameraConfig | None = None,
+    max_time_s: float | None = None,
+    full_frames: bool = False,
+    progress: ProgressCallback | None = None,
+    frame_hook: Callable[[float, np.ndarray, Any], None] | None = None,
+) -> SimResult:
+    """Build everything for a scenario (or a user's ``world``) and run the closed loop."""
+    from vinerow.sim.robot import SimRobot, SimRobotConfig
+    from vinerow.vehicle.arbiter import Arbiter
+
+    sc = get_scenario(name)
+    rng = np.random.default_rng(seed)
+    w = world if world is not None else World.from_spec(sc.world(seed))
+    mission = sc.mission or controller == "mission"
+    ctrl = controller if controller not in (None, "mission") else sc.controller
+    filt = filter_name or sc.filter
+    pipeline = build_pipeline(ctrl, filt, speed_mps, w, np.random.default_rng([seed, 1]), mission=mission)
+    start = w.start_pose(along_m=sc.start_along_m)
+    robot = SimRobot(SimRobotConfig(), start=start, rng=np.random.default_rng([seed, 2]))
+    arbiter = Arbiter.autonomous()
+    cfg = LoopConfig(camera=camera or sc.camera, max_time_s=max_time_s or sc.max_time_s, full_frames=full_frames)
+    result = run_closed_loop(w, pipeline, arbiter, robot, rng, cfg, progress=progress, frame_hook=frame_hook,
+                             clock=time.perf_counter, mission=mission)
+    result.metrics["scenario"] = name
+    result.metrics["seed"] = seed
+    result.metrics["controller"] = "mission" if mission else ctrl
+    result.metrics["filter"] = filt
+    if mission:
+        _mission_metrics(result, w, pipeline)
+    return result
+
+
+def _mission_metrics(result: SimResult, world: World, pipeline: Any) -> None:
+    """Per row side coverage, RMS and time; where each row end was found against the true end."""
+    faces = block_faces(world)
+    sides = block_sides(world)
+    per_side, lat, head = row_side_metrics(faces, [f.side == "left" for f in faces], world.spec.follow.distance_m,
+                                           result.t, result.x, result.y, result.yaw, result.extra["row_side"],
+                                           result.extra["phase"])
+    ends = getattr(pipeline.controller, "row_ends", [])
+    for end in ends:
+        i = int(end.row_side)
+        if 0 <= i < len(per_side):
+            per_side[i]["row_end_error_m"] = round(float(end.progress_m) - float(sides[i].length_m), 3)
+    result.metrics["row_sides"] = per_side
+    result.metrics["row_sides_done"] = sum(1 for s in per_side if s["coverage"] > 0)
+    # over the whole block the errors are against each side's own face, not the first one
+    result.metrics.update(summarize_errors(lat, head))
+    result.metrics["followed_face"] = "all row sides"
