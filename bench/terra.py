@@ -19,7 +19,7 @@ import numpy as np
 
 from vinerow.terramechanics.reference import reference_wheel
 from vinerow.terramechanics.soils import get_soil
-from vinerow.terramechanics.wheel import GAUSS_ORDER, wheel_forces
+from vinerow.terramechanics.wheel import BRAKING_PANELS, GAUSS_ORDER, wheel_forces
 
 RADIUS_M = 0.13
 WIDTH_M = 0.08
@@ -43,7 +43,11 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=500, help="calls per batch")
     parser.add_argument("--ref-repeats", type=int, default=7, help="reference evaluations of the four wheels")
     parser.add_argument("--soil", default="sandy loam")
+    parser.add_argument("--accuracy", action="store_true",
+                        help="also print the Gauss-Legendre order study against adaptive quadrature")
     args = parser.parse_args()
+    if args.accuracy:
+        accuracy_study()
     soil = get_soil(args.soil)
 
     # compile + warm caches
@@ -97,6 +101,67 @@ def main() -> None:
     print(f"{'reference: scipy quad + brentq, 4 wheels':44s} {ref_us:13.0f} us {'':>10s}")
     print(f"speed-up vs reference: cold {ref_us / cold_us:,.0f}x, warm {ref_us / warm_us:,.0f}x (target >= 5000x)")
     print(f"|drawbar pull fast - reference| / load = {dp_err:.1e}")
+
+
+def accuracy_study() -> None:
+    """Worst error of the fixed-order rule against scipy quad at the operating points of the table soils.
+
+    For every carrying soil, the thesis wheel (and a 0.2 m wide one) at 60, 147 and 300 N and slips
+    -0.5 .. 1 plus the drawbar-pull zero crossing, the entry angle is the reference's; errors are
+    |fixed - adaptive| over max(|adaptive|, load) for forces (load * r for the torque).
+    """
+    import math
+
+    from vinerow.errors import SoilError
+    from vinerow.terramechanics.reference import reference_integrals
+    from vinerow.terramechanics.soils import SOILS
+    from vinerow.terramechanics.wheel import _integrals, _soil_constants, equilibrium_slip, gauss_nodes
+
+    cases = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for soil in SOILS.values():
+            for width in (0.08, 0.2):
+                for load in (60.0, 147.0, 300.0):
+                    try:
+                        s0, _ = equilibrium_slip(soil, RADIUS_M, width, load)
+                    except SoilError:
+                        continue
+                    for slip in (-0.5, -0.1, 0.0, 0.1, 0.3, 0.6, 1.0, s0):
+                        try:
+                            ref = reference_wheel(soil, RADIUS_M, width, load, slip)
+                        except SoilError:
+                            continue
+                        want = reference_integrals(soil, RADIUS_M, width, ref.entry_angle_rad, slip, slip_angle_rad=0.1)
+                        cases.append((soil, width, load, slip, ref.entry_angle_rad, want, slip == s0))
+    print(f"\nGauss-Legendre order study: {len(cases)} operating points (table soils, b 0.08/0.2 m, 60-300 N)")
+    print(f"(braking uses {BRAKING_PANELS} panels of the same order)")
+    print(f"{'order':>5s} {'driving s >= 0':>15s} {'braking s < 0':>14s} {'at DP = 0':>10s}  worst case")
+    for order in (3, 4, 5, 6, 8, 10, 12):
+        nodes, weights = gauss_nodes(order)
+        nodes_b, weights_b = gauss_nodes(order, panels=BRAKING_PANELS)
+        worst = worst_zero = worst_drive = 0.0
+        where = ""
+        for soil, width, load, slip, th1, want, at_zero in cases:
+            n, kc, kphi, c, tanphi, inv_k, gamma, d1, d2 = _soil_constants(soil)
+            q = 1.0 - slip if slip >= 0 else 1.0 / max(1.0 + slip, 1e-12)
+            fz, fx, tq, fy, fb, _ = _integrals(th1, RADIUS_M, n, kc / width + kphi, c, tanphi, inv_k, q, slip,
+                                               0.4, 0.15, 0.0, math.tan(0.1), gamma, d1, d2,
+                                               *((nodes, weights) if slip >= 0 else (nodes_b, weights_b)))
+            rb = RADIUS_M * width
+            got = (fz * rb, fx * rb, tq * RADIUS_M * rb, -(fy * rb + fb))
+            scales = (load, load, load * RADIUS_M, load)
+            errs = [abs(g - w) / max(abs(w), sc) for g, w, sc in zip(got, want, scales, strict=True)]
+            if slip >= 0:
+                worst_drive = max(worst_drive, *errs)
+            if max(errs) > worst and slip < 0:
+                worst = max(errs)
+                what = ("F_N", "DP", "torque", "lateral")[errs.index(worst)]
+                where = f"{soil.name}, b {width}, {load:.0f} N, s {slip:.2f}, theta1 {th1:.2f}, {what}"
+            if at_zero:
+                worst_zero = max(worst_zero, errs[1])
+        mark = "   <- GAUSS_ORDER" if order == GAUSS_ORDER else ""
+        print(f"{order:5d} {worst_drive:15.1e} {worst:14.1e} {worst_zero:10.1e}  ({where}){mark}")
 
 
 if __name__ == "__main__":

@@ -280,3 +280,9 @@ def test_rear_contact_changes_the_answer_and_matches_reference() -> None:
     assert float(fast.sinkage_m) == pytest.approx(ref.sinkage_m, rel=1e-3)
     assert float(fast.drawbar_pull_n) == pytest.approx(ref.drawbar_pull_n, rel=1e-3, abs=1e-3 * W)
     assert float(fast.sinkage_m) != pytest.approx(f1(soil, W, 0.2)[0], rel=1e-3)
+
+
+def test_braking_deep_in_soft_soil_stays_within_a_tenth_of_a_percent() -> None:
+    """The worst case of the order study: j changes sign inside the contact, sinkage ~0.8 r."""
+    _compare(get_soil("swedish snow"), R, 0.2, 60.0, -0.5, 0.1, 1e-3)
+    _compare(get_soil("snow"), R, 0.2, 60.0, -0.5, 0.1, 1e-3)

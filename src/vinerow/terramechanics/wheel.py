@@ -34,6 +34,7 @@ log-log secant on ``theta_1`` (the vertical force is close to a power law of
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -47,26 +48,31 @@ from vinerow.terramechanics.soils import GRAVITY_M_S2, Soil
 
 FloatArray = NDArray[np.float64]
 
-GAUSS_ORDER = 8  # nodes per contact region; see docs/terramechanics.md for the accuracy study
+GAUSS_ORDER = 6  # nodes per contact region; see docs/terramechanics.md for the accuracy study
 _SUBST_POWER = 3.0
 _HALF_PI = 0.5 * math.pi
 _MAX_ENTRY_RAD = _HALF_PI  # sinkage equal to the radius: the soil cannot carry the load
 _LOAD_RTOL = 1e-7  # sinkage solve stops when |F_N - W| <= _LOAD_RTOL W
 
 
-def gauss_nodes(order: int, power: float = _SUBST_POWER) -> tuple[FloatArray, FloatArray]:
-    """Nodes ``g(u) = u^power`` and weights ``w g'(u)`` of Gauss-Legendre on [0, 1] after substitution."""
-    if order < 1:
-        raise ConfigError(f"Gauss-Legendre order must be >= 1, got {order}")
+def gauss_nodes(order: int, power: float = _SUBST_POWER, panels: int = 1) -> tuple[FloatArray, FloatArray]:
+    """Nodes ``g(u) = u^power`` and weights ``w g'(u)`` of (composite) Gauss-Legendre on u in [0, 1]."""
+    if order < 1 or panels < 1:
+        raise ConfigError(f"Gauss-Legendre order and panels must be >= 1, got {order}, {panels}")
     x, w = np.polynomial.legendre.leggauss(order)
-    u = 0.5 * (x + 1.0)
-    wu = 0.5 * w
+    edges = np.linspace(0.0, 1.0, panels + 1)
+    u = np.concatenate([a + 0.5 * (x + 1.0) * (b - a) for a, b in itertools.pairwise(edges)])
+    wu = np.concatenate([0.5 * w * (b - a) for a, b in itertools.pairwise(edges)])
     g = u**power
     gw = wu * power * u ** (power - 1.0)
     return np.ascontiguousarray(g), np.ascontiguousarray(gw)
 
 
 _NODES, _WEIGHTS = gauss_nodes(GAUSS_ORDER)
+# Braking (s < 0): the shear displacement j changes sign inside the contact, and the shear factor
+# sign(j)(1 - exp(-|j|/K)) has a jump in its second derivative there; panels keep the error small.
+BRAKING_PANELS = 3
+_NODES_BRAKING, _WEIGHTS_BRAKING = gauss_nodes(GAUSS_ORDER, panels=BRAKING_PANELS)
 
 
 @dataclass(frozen=True)
@@ -239,8 +245,6 @@ def _solve_wheels(p: Any, loads: Any, slips: Any, tanbs: Any, guesses: Any, out:
     4 bad slip angle, 5 bad sinkage guess.  ``p`` is the parameter vector of :func:`_param_vector`."""
     r, b, n, kc, kphi, c, tanphi, inv_k = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
     gamma, d1, d2, c1, c2, th2 = p[8], p[9], p[10], p[11], p[12], p[13]
-    nodes = _NODES
-    weights = _WEIGHTS
     m = out.shape[1]
     nl = loads.shape[0]
     ns = slips.shape[0]
@@ -260,6 +264,8 @@ def _solve_wheels(p: Any, loads: Any, slips: Any, tanbs: Any, guesses: Any, out:
         if not (abs(tanb) < math.inf):
             return 4, i
         q = 1.0 - s if s >= 0.0 else 1.0 / max(1.0 + s, 1e-12)
+        nodes = _NODES if s >= 0.0 else _NODES_BRAKING
+        weights = _WEIGHTS if s >= 0.0 else _WEIGHTS_BRAKING
         # initial entry angle: the previous step's sinkage, else Bekker's closed form for a rigid wheel
         if ng > 0:
             zg = guesses[i if ng > 1 else 0]
