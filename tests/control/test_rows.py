@@ -238,3 +238,14 @@ def test_mission_stops_when_the_next_side_is_never_seen(rng: np.random.Generator
     assert out.phase == "stopped"
     assert out.command.is_zero
     assert "not found" in out.reason
+
+
+def test_map_aided_row_end_fires_after_one_metre_near_the_known_end() -> None:
+    det = RowEndDetector()
+    det.update(Pose2D(0.0, 0, 0), True)
+    assert not det.update(Pose2D(1.2, 0, 0), False, remaining_m=5.0)  # far from the known end: a gap
+    assert det.update(Pose2D(1.2, 0, 0), False, remaining_m=0.2)  # near the end: 1.2 m > min_blind_m
+    camera_only = RowEndDetector(RowEndConfig(expected_end_tolerance_m=None))
+    camera_only.update(Pose2D(0.0, 0, 0), True)
+    assert not camera_only.update(Pose2D(1.2, 0, 0), False, remaining_m=0.2)
+    assert camera_only.update(Pose2D(3.6, 0, 0), False, remaining_m=0.2)

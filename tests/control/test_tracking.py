@@ -120,12 +120,17 @@ def test_signs_right_and_left_walls() -> None:
     assert left.step(None, wall(0.8, 0.0), 0.0).command.wz_radps > 0
 
 
-def test_steering_limit_2wd_and_4wd() -> None:
-    for mode, factor in (("2wd", 1.0), ("4wd", 2.0)):
+def test_steering_limit_2wd_and_4wd_matches_the_vehicle_kinematics() -> None:
+    from vinerow.config import RobotGeometry
+    from vinerow.records import SteeringMode
+    from vinerow.vehicle.kinematics import turn_radius_m
+
+    geo = RobotGeometry()
+    for mode, smode in (("2wd", SteeringMode.TWO_WD), ("4wd", SteeringMode.FOUR_WD)):
         ctl = TrackingController(TrackingConfig(mode=mode, k_psi_per_m=50.0))
         out = ctl.step(None, wall(0.6, 30.0), 0.0)
-        limit = factor * out.command.vx_mps * math.tan(math.radians(30)) / 0.75
-        assert abs(out.command.wz_radps) == pytest.approx(limit)
+        radius = abs(turn_radius_m(smode, math.radians(30), geo))  # ICR at full lock, vehicle layer
+        assert abs(out.command.wz_radps) == pytest.approx(out.command.vx_mps / radius)
 
 
 def test_stops_after_timeout_and_says_why() -> None:

@@ -6,6 +6,10 @@ Not in the thesis (its robot follows one wall until stopped by hand).
   gap of missing vines can be.  Measured by the *distance travelled* (from
   odometry) since the last plane, not by time, so slowing down in a gap never
   turns it into an end: default ``max_gap_m = 3.0`` plus ``margin_m = 0.5``.
+  Because the mission knows each side's end from its map, a loss of the
+  canopy within ``expected_end_tolerance_m`` (1 m) of that end is taken as
+  the end after ``min_blind_m`` (1 m): the turn then starts 1 m into the
+  headland instead of 3.5 m (``expected_end_tolerance_m=None``: camera only).
   The end is located at the last measured pose, projected on the face line,
   plus ``end_offset_m`` (the camera sees the canopy until its edge leaves the
   crop; calibrate in the simulator).
@@ -13,12 +17,13 @@ Not in the thesis (its robot follows one wall until stopped by hand).
   shortest forward-only path of bounded curvature (Dubins 1957) from the
   pose where the end was detected to an *entry pose* ``entry_length_m``
   before the next side's start, on its desired line.  The radius is
-  ``turn_radius_factor`` times the smallest the steering allows
-  (``L / tan 30°`` = 1.30 m in 2wd, half that in 4wd), so the follower
-  (pure pursuit on the sampled path, odometry pose) keeps a margin.  With
-  2.5 m rows and a 0.85 m shift between the two faces of one alley a plain
-  U-turn of radius ``spacing / 2`` is tighter than 2wd allows; Dubins then
-  gives a bulb turn (RLR / LRL) or a wider loop, whichever is shorter.
+  ``turn_radius_factor`` (1.1) times the smallest the steering allows
+  (``T/2 + L/tan 30°`` = 1.59 m in 2wd, 0.94 m in 4wd), so the follower
+  (pure pursuit on the sampled path, odometry pose) keeps a margin.  A plain
+  U-turn of radius ``spacing / 2`` = 1.25 m is tighter than 2wd allows, and
+  the two faces of one 2.5 m alley are only 0.85 m apart: Dubins then gives
+  a bulb turn (RLR / LRL) reaching about 5.2 m into the headland from a
+  start 1 m in; a turn into the next alley (3.35 m shift) needs about 3.5 m.
 * **Mission** (:class:`Mission`): phases ``enter`` (drive along the side's
   line by odometry until the camera sees the face), ``follow`` (the tracking
   controller), ``turn`` (path following) and ``done``; says which row side it
@@ -32,7 +37,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from vinerow.control.tracking import TrackingConfig, TrackingController
+from vinerow.control.tracking import TrackingConfig, TrackingController, max_curvature_per_m
 from vinerow.errors import ConfigError, InputError
 from vinerow.records import STOP_COMMAND, Decision, FloatArray, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
 
@@ -219,15 +224,16 @@ class TurnConfig:
 
     speed_mps: float = 0.4  # forward speed along the turn path
     mode: str = "2wd"  # steering mode of the turn: "2wd" (no mode change) or "4wd" (tighter, costs a change)
-    turn_radius_factor: float = 1.25  # path radius / smallest radius the steering allows
+    turn_radius_factor: float = 1.1  # path radius / smallest radius the steering allows
     lookahead_m: float = 0.7  # pure pursuit look-ahead distance
-    entry_length_m: float = 1.5  # the path ends this far before the next side's start, on its line
+    entry_length_m: float = 0.5  # the path ends this far before the next side's start (in the headland)
     handover_m: float = 0.3  # hand over to tracking when this close to the path end and the face is seen
     wheelbase_m: float = 0.75  # config.RobotGeometry.wheelbase_m (B.6)
+    track_m: float = 0.58  # config.RobotGeometry.track_m (B.6)
     steering_angle_deg: float = 30.0  # config.RobotGeometry.steering_angle_deg (B.6)
 
     def __post_init__(self) -> None:
-        for name in ("speed_mps", "lookahead_m", "entry_length_m", "wheelbase_m", "handover_m"):
+        for name in ("speed_mps", "lookahead_m", "entry_length_m", "wheelbase_m", "track_m", "handover_m"):
             _finite_positive(getattr(self, name), f"TurnConfig.{name}")
         if not (math.isfinite(self.turn_radius_factor) and self.turn_radius_factor >= 1.0):
             raise ConfigError(f"TurnConfig.turn_radius_factor must be >= 1, got {self.turn_radius_factor!r}")
@@ -238,8 +244,7 @@ class TurnConfig:
 
     @property
     def max_curvature_per_m(self) -> float:
-        k = math.tan(math.radians(self.steering_angle_deg)) / self.wheelbase_m
-        return 2.0 * k if self.mode == "4wd" else k
+        return max_curvature_per_m(self.mode, self.wheelbase_m, self.track_m, self.steering_angle_deg)
 
     @property
     def radius_m(self) -> float:
@@ -303,9 +308,16 @@ class RowEndConfig:
     max_gap_m: float = 3.0  # issue 5: gaps of missing vines up to 3 m are never an end
     margin_m: float = 0.5  # plus this, for odometry error and frames lost at the gap edges
     end_offset_m: float = 0.0  # added to the last measured position along the row (calibrate in the simulator)
+    # map-aided early end: the canopy gone for min_blind_m within expected_end_tolerance_m of the side's known end
+    expected_end_tolerance_m: float | None = 1.0  # None: camera and distance only
+    min_blind_m: float = 1.0
 
     def __post_init__(self) -> None:
         _finite_positive(self.max_gap_m, "RowEndConfig.max_gap_m")
+        _finite_positive(self.min_blind_m, "RowEndConfig.min_blind_m")
+        tol = self.expected_end_tolerance_m
+        if tol is not None and not (math.isfinite(tol) and tol >= 0):
+            raise ConfigError(f"RowEndConfig.expected_end_tolerance_m must be >= 0 or None, got {tol!r}")
         if not (math.isfinite(self.margin_m) and self.margin_m >= 0):
             raise ConfigError(f"RowEndConfig.margin_m must be >= 0, got {self.margin_m!r}")
         if not math.isfinite(self.end_offset_m):
@@ -317,7 +329,14 @@ class RowEndConfig:
 
 
 class RowEndDetector:
-    """Distance travelled (odometry) since the last plane; ``update`` says when the row has ended."""
+    """Distance travelled (odometry) since the last plane; ``update`` says when the row has ended.
+
+    Always: ``blind > max_gap_m + margin_m``.  With ``expected_end_tolerance_m``
+    and a ``remaining_m`` (distance from the last plane to the side's known
+    end, from the mission's map), also ``blind > min_blind_m`` when the last
+    plane was seen within the tolerance of the end: the robot then turns
+    about 1 m into the headland instead of 3.5 m.
+    """
 
     def __init__(self, config: RowEndConfig = RowEndConfig()) -> None:
         self.config = config
@@ -328,7 +347,9 @@ class RowEndDetector:
         self.last_seen: Pose2D | None = None
         self._prev: Pose2D | None = None
 
-    def update(self, pose: Pose2D, measured: bool) -> bool:
+    def update(self, pose: Pose2D, measured: bool, remaining_m: float | None = None) -> bool:
+        """``remaining_m``: known distance from the last measured pose to the side's end (None: unknown)."""
+        c = self.config
         if self._prev is not None:
             self.blind_m += math.hypot(pose.x_m - self._prev.x_m, pose.y_m - self._prev.y_m)
         self._prev = pose
@@ -336,7 +357,12 @@ class RowEndDetector:
             self.blind_m = 0.0
             self.last_seen = pose
             return False
-        return self.last_seen is not None and self.blind_m > self.config.threshold_m
+        if self.last_seen is None:
+            return False
+        if self.blind_m > c.threshold_m:
+            return True
+        tol = c.expected_end_tolerance_m
+        return tol is not None and remaining_m is not None and remaining_m <= tol and self.blind_m > c.min_blind_m
 
 
 # --- the mission --------------------------------------------------------------------------------
@@ -463,7 +489,11 @@ class Mission:
         if self.phase == "stopped":
             return self._out(STOP_COMMAND, Decision.STOP, "stopped: row side not found", "stopped")
         # follow
-        ended = self.detector.update(pose, measured)
+        seen = self.detector.last_seen
+        remaining = None
+        if seen is not None:
+            remaining = side.length_m - side.progress_m(seen.x_m, seen.y_m)
+        ended = self.detector.update(pose, measured, remaining)
         if ended:
             return self._row_end(pose)
         out = self.tracker.step(estimate, wall, stamp_s)

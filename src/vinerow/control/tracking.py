@@ -17,7 +17,7 @@ drives does not depend on the speed::
 
     psi_ref = -clip(atan(k_e * e), max_approach)             approach angle
     kappa   = k_psi * (sin(psi_ref) - sin(psi)) - k_i * ∫ e ds
-    wz      = vx * clip(kappa, kappa_max),  kappa_max = tan(30°) / L   (2wd; 2 tan(30°) / L in 4wd)
+    wz      = vx * clip(kappa, kappa_max),  kappa_max = 1 / (T/2 + L_eff / tan 30°)  (L_eff = L in 2wd, L/2 in 4wd)
 
 Linearised, ``e'' + k_psi e' + k_psi k_e e + k_i ∫e = 0`` in arc length: the
 defaults (``k_psi = 2.0 /m``, ``k_e = 0.6 /m``, ``k_i = 0.1 /m²``) give a
@@ -45,6 +45,19 @@ WALL_SIDES = ("right", "left")
 STEERING_MODES = ("2wd", "4wd")
 
 
+def max_curvature_per_m(mode: str, wheelbase_m: float, track_m: float, steering_angle_deg: float) -> float:
+    """Largest path curvature of base_link (the wheel centre) at full steering lock.
+
+    The vehicle layer (``vehicle.kinematics``) steers the *inner* front wheel
+    to ``delta`` and puts the turn centre ``T/2 + L_eff / tan(delta)`` from the
+    centre line, with ``L_eff = L`` in 2wd and ``L/2`` in 4wd: 1/1.589 m in 2wd
+    and 1/0.940 m in 4wd for the thesis robot.  (The bicycle model
+    ``tan(delta) / L`` ignores the track and overestimates it by 22 %.)
+    """
+    base = wheelbase_m if mode == "2wd" else wheelbase_m / 2.0
+    return 1.0 / (track_m / 2.0 + base / math.tan(math.radians(steering_angle_deg)))
+
+
 @dataclass(frozen=True)
 class TrackingConfig:
     """Gains and limits of :class:`TrackingController` (vinerow design, not in the thesis)."""
@@ -54,6 +67,7 @@ class TrackingConfig:
     wall_side: str = "right"  # the default camera mount looks right (config.CameraMount)
     mode: str = "2wd"  # front-wheel steering; "4wd" steers the rear wheels in counter-phase
     wheelbase_m: float = 0.75  # config.RobotGeometry.wheelbase_m (B.6)
+    track_m: float = 0.58  # config.RobotGeometry.track_m (B.6)
     steering_angle_deg: float = 30.0  # config.RobotGeometry.steering_angle_deg (B.6)
     k_psi_per_m: float = 2.0  # heading gain on curvature (1/m)
     k_e_per_m: float = 0.6  # lateral error -> reference heading (1/m)
@@ -68,7 +82,7 @@ class TrackingConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
-        for name in ("d_des_m", "speed_mps", "wheelbase_m", "k_psi_per_m", "k_e_per_m", "integral_limit_m2",
+        for name in ("d_des_m", "speed_mps", "wheelbase_m", "track_m", "k_psi_per_m", "k_e_per_m", "integral_limit_m2",
                      "integral_band_m", "max_approach_deg", "slow_error_m", "min_speed_factor"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -94,9 +108,8 @@ class TrackingConfig:
 
     @property
     def max_curvature_per_m(self) -> float:
-        """``tan(steer) / L`` in 2wd (bicycle model about the rear axle); twice that in 4wd."""
-        k = math.tan(math.radians(self.steering_angle_deg)) / self.wheelbase_m
-        return 2.0 * k if self.mode == "4wd" else k
+        """:func:`max_curvature_per_m` of this mode and geometry (0.629 /m in 2wd, 1.064 /m in 4wd)."""
+        return max_curvature_per_m(self.mode, self.wheelbase_m, self.track_m, self.steering_angle_deg)
 
     @property
     def side_sign(self) -> float:
