@@ -139,14 +139,14 @@ def _count_block(xs, ys, zs, lo, hi, a, b, c, d, t):  # type: ignore[no-untyped-
 
 
 @_jit
-def ransac(xs, ys, zs, n, threshold, confidence, max_iterations, seed, ref, cos_min, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+def ransac(xs, ys, zs, n, threshold, confidence, max_iterations, seed, ref, cos_min, out, block=0, margin=3.0):  # type: ignore[no-untyped-def]  # pragma: no cover
     """RANSAC over the (shuffled) sample columns ``xs, ys, zs[:n]``.
 
     Hypotheses are planes through three random sample points.  Each is
-    first scored on the first eighth of the sample (the sample is shuffled,
-    so that is a random subset) and dropped when that count is far below
-    what the best plane so far would give there (preemption; a binomial
-    3-sigma margin); the survivors are scored on the whole sample.  The
+    scored block by block (``block`` points at a time; the sample is
+    shuffled, so every prefix is a random subset) and dropped as soon as its
+    running count is more than ``margin`` binomial sigmas below what the best
+    plane so far had at the same point (preemption).  The
     iteration count adapts to the best inlier ratio ``w``:
     ``k = log(1 - confidence) / log(1 - w**3)``, capped at ``max_iterations``.
     With ``cos_min > -1`` the (unsigned) normal must lie within
@@ -162,7 +162,8 @@ def ransac(xs, ys, zs, n, threshold, confidence, max_iterations, seed, ref, cos_
     best = 0
     needed = max_iterations
     it = 0
-    block = n // 8 if n >= 256 else n
+    if block <= 0:
+        block = n // 8 if n >= 256 else n
     log_fail = math.log(1.0 - confidence)
     use_ref = cos_min > -1.0
     while it < needed:
@@ -196,12 +197,20 @@ def ransac(xs, ys, zs, n, threshold, confidence, max_iterations, seed, ref, cos_
         b = np.float32(ny)
         c = np.float32(nz)
         d = np.float32(dd)
-        if block < n and best > 0:
-            cb = _count_block(xs, ys, zs, 0, block, a, b, c, d, t)
-            expect = best * (block / n)
-            if cb < expect - 3.0 * math.sqrt(expect) - 1.0:
+        if best > 0 and block < n:
+            # preemption: score block by block, drop the hypothesis as soon as its running count is far
+            # (margin sigmas, binomial) below what the best plane so far would have at that point
+            cnt = 0
+            lo = 0
+            while lo < n:
+                hi = min(n, lo + block)
+                cnt += _count_block(xs, ys, zs, lo, hi, a, b, c, d, t)
+                lo = hi
+                expect = best * (hi / n)
+                if cnt < expect - margin * math.sqrt(expect) - 1.0:
+                    break
+            if lo < n:
                 continue
-            cnt = cb + _count_block(xs, ys, zs, block, n, a, b, c, d, t)
         else:
             cnt = _count_block(xs, ys, zs, 0, n, a, b, c, d, t)
         if cnt > best:
