@@ -283,3 +283,11 @@ def test_frame_without_xyz_fields_is_skipped(tmp_path: Path) -> None:
     assert [g.skipped is None for g in got] == [True, False, True]
     assert "no z field" in (got[1].skipped or "")
     assert (report.read, report.skipped) == (2, 1)
+
+
+def test_misaligned_buffer_and_fast_path_agree() -> None:
+    pts = np.random.default_rng(4).normal(size=(5, 7, 3)).astype(np.float32)
+    enc = encode_xyz(pts)
+    raw = np.frombuffer(b"\0" + enc.data, dtype=np.uint8)[1:]  # data not 4-byte aligned: the generic path
+    kw = {"height": 5, "width": 7, "fields": enc.fields, "point_step": 12, "row_step": 84, "is_bigendian": False}
+    np.testing.assert_array_equal(decode_xyz(raw, **kw), decode_xyz(enc.data, **kw))  # type: ignore[arg-type]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Iterator
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -151,3 +152,25 @@ def test_bag_without_readable_frames_is_an_error(tmp_path: Path) -> None:
     bag = write_cloud_bag(tmp_path / "e.bag", [], extra={})
     with pytest.raises(BagError):
         replay_bag(bag, pipeline=FakePipeline())
+
+
+def test_prefetch_keeps_order_passes_errors_and_stops_early() -> None:
+    import threading
+
+    from vinerow.io.replay import prefetch
+
+    assert list(prefetch(range(100), depth=3)) == list(range(100))
+
+    def broken() -> Iterator[int]:
+        yield 1
+        raise BagError("boom")
+
+    got: list[int] = []
+    with pytest.raises(BagError, match="boom"):
+        got.extend(prefetch(broken()))
+    assert got == [1]
+    before = threading.active_count()
+    for v in prefetch(iter(range(10**9))):
+        if v == 5:
+            break
+    assert threading.active_count() <= before

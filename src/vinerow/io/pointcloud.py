@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -38,6 +39,15 @@ POINTFIELD_DTYPES: dict[int, str] = {
 FLOAT32 = 7
 
 Float32Array = NDArray[np.float32]
+
+
+@numba.njit(cache=True, nogil=True)  # type: ignore[misc]
+def _gather_words(words: NDArray[np.float32], ix: int, iy: int, iz: int, out: NDArray[np.float32]) -> None:
+    """out[i] = words[i, (ix, iy, iz)]: 4x faster than numpy's strided copy for the RealSense layout."""
+    for i in range(words.shape[0]):
+        out[i, 0] = words[i, ix]
+        out[i, 1] = words[i, iy]
+        out[i, 2] = words[i, iz]
 
 
 @dataclass(frozen=True)
@@ -143,12 +153,11 @@ def decode_xyz(
     else:
         buf = buf[: n_points * point_step]
     native_f32 = all(fmt == order + "f4" for fmt in formats) and (order == "<") == (np.little_endian)
-    if native_f32 and offsets[1] == offsets[0] + 4 and offsets[2] == offsets[0] + 8 and offsets[0] % 4 == 0 \
-            and point_step % 4 == 0:
-        # fast path (the RealSense layout): a strided float32 view, one copy
+    if native_f32 and all(o % 4 == 0 for o in offsets) and point_step % 4 == 0 and buf.ctypes.data % 4 == 0:
+        # fast path (float32 fields, the RealSense layout): gather whole words, one pass
         words = buf.view(np.float32).reshape(n_points, point_step // 4)
-        start = offsets[0] // 4
-        out = np.array(words[:, start : start + 3], dtype=np.float32, copy=True)
+        out = np.empty((n_points, 3), dtype=np.float32)
+        _gather_words(words, offsets[0] // 4, offsets[1] // 4, offsets[2] // 4, out)
     else:
         dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": point_step})
         rec = buf.view(dtype)

@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import csv
 import math
+import queue
 import shutil
 import tempfile
+import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -180,6 +182,54 @@ def frame_from_result(index: int, stamp_s: float, result: Any, process_s: float)
     )
 
 
+_DONE = object()
+
+
+def prefetch(items: Iterable[Any], depth: int = 4) -> Iterator[Any]:
+    """Iterate ``items`` in a background thread, ``depth`` ahead of the consumer.
+
+    Reading a bag (sqlite3 and file reads release the GIL) and decoding (a
+    nogil numba kernel) then overlap with the pipeline.  Exceptions of the
+    producer are re-raised in the consumer; leaving the loop early stops the
+    thread.
+    """
+    q: queue.Queue[Any] = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+
+    def put(item: Any) -> bool:
+        while not stop.is_set():
+            try:
+                q.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def produce() -> None:
+        try:
+            for item in items:
+                if not put((item, None)):
+                    return
+        except BaseException as exc:  # handed to the consumer
+            put((_DONE, exc))
+            return
+        put((_DONE, None))
+
+    thread = threading.Thread(target=produce, name="vinerow-bag-prefetch", daemon=True)
+    thread.start()
+    try:
+        while True:
+            item, exc = q.get()
+            if item is _DONE:
+                if exc is not None:
+                    raise exc
+                return
+            yield item
+    finally:
+        stop.set()
+        thread.join(timeout=5.0)
+
+
 def make_pipeline(plane_config: Any = None, seed: int = 0, **pipeline_kw: Any) -> FramePipeline:
     """The default :class:`vinerow.pipeline.RowPipeline` with the given plane settings and seed."""
     from vinerow.pipeline import PipelineConfig, RowPipeline
@@ -221,7 +271,7 @@ def replay_bag(
     if on_start is not None:
         on_start(report)
     t0 = clock()
-    for frame in frames:
+    for frame in prefetch(frames):
         if frame.points is not None:
             t1 = clock()
             out = pipeline.process_cloud(frame.points, frame.stamp_s)
