@@ -316,7 +316,7 @@ def _solve_wheels(p: Any, loads: Any, slips: Any, tanbs: Any, guesses: Any, out:
         lat = fy * rb
         if tanb != 0.0:
             lat += math.copysign(fb, tanb)
-        out[3, i] = -lat
+        out[3, i] = -lat if lat != 0.0 else 0.0
         out[4, i] = x
     return 0, 0
 
