@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vinerow.errors import ConfigError
 from vinerow.terramechanics.soils import get_soil
@@ -90,3 +92,20 @@ def test_bad_traction_input() -> None:
         redistribute_by_slip(1.0, [0.1, float("nan")])
     with pytest.raises(ConfigError):
         redistribute_by_slip(1.0, [0.1], target_slip=1.5)
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(
+    loads=st.lists(st.floats(90.0, 220.0), min_size=4, max_size=4),
+    pull=st.floats(-10.0, 20.0),
+    soft=st.integers(0, 3),
+)
+def test_property_min_power_never_costs_more_than_equal_torque(loads: list[float], pull: float, soft: int) -> None:
+    soils = [get_soil("sandy loam")] * 4
+    soils[soft] = get_soil("clayey soil")
+    a = distribute_torque(soils, R, B, np.array(loads), pull, strategy="min_power")
+    b = distribute_torque(soils, R, B, np.array(loads), pull, strategy="equal_torque")
+    assert np.all(np.isfinite(a.torque_nm))
+    if a.feasible:
+        assert a.total_pull_n == pytest.approx(pull, abs=0.2)
+        assert a.power_per_speed_n <= b.power_per_speed_n * (1 + 1e-3)

@@ -286,3 +286,15 @@ def test_braking_deep_in_soft_soil_stays_within_a_tenth_of_a_percent() -> None:
     """The worst case of the order study: j changes sign inside the contact, sinkage ~0.8 r."""
     _compare(get_soil("swedish snow"), R, 0.2, 60.0, -0.5, 0.1, 1e-3)
     _compare(get_soil("snow"), R, 0.2, 60.0, -0.5, 0.1, 1e-3)
+
+
+def test_substituted_gauss_rule_is_exact_for_polynomials() -> None:
+    """int_0^1 x^k dx through x = u^3: the integrand 3 u^(3k+2) has degree <= 2N - 1 for k <= (2N - 3)/3."""
+    from vinerow.terramechanics.wheel import GAUSS_ORDER, gauss_nodes
+
+    for panels in (1, 3):
+        g, w = gauss_nodes(GAUSS_ORDER, panels=panels)
+        for k in range((2 * GAUSS_ORDER - 3) // 3 + 1):
+            assert float(np.sum(w * g**k)) == pytest.approx(1.0 / (k + 1), rel=1e-12)
+    with pytest.raises(ConfigError):
+        gauss_nodes(0)
