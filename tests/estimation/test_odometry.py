@@ -187,8 +187,10 @@ def test_covariance_grows_and_stays_symmetric() -> None:
 def test_csv_line_round_trip_and_errors() -> None:
     r = EncoderReading(1.25, (1, -2, 3, 2**31 - 1), M.SIDE, -1.0)
     assert parse_encoder_line(format_encoder_line(r)) == r
+    assert parse_encoder_line(" 2.0, 10.0, 11, 12, -13.0, circ, -1 ").ticks == (10, 11, 12, -13)  # B.6-style floats
     bad_lines = (
-        "1,2,3", "x,1,2,3,4,2wd,0", "1,1,2,3,4,3wd,0", "1,1,2,3,4,2wd,2", "nan,1,2,3,4,2wd,0", "1,1.5,2,3,4,2wd,0"
+        "1,2,3", "x,1,2,3,4,2wd,0", "1,1,2,3,4,3wd,0", "1,1,2,3,4,2wd,2", "nan,1,2,3,4,2wd,0", "1,1.5,2,3,4,2wd,0",
+        "1,inf,2,3,4,2wd,0"
     )
     for bad in bad_lines:
         with pytest.raises(LogFormatError):

@@ -283,6 +283,17 @@ class WheelOdometry:
 
 
 # ---------------------------------------------------------------- CSV log
+def _count(text: str) -> int:
+    """An encoder count: an integer, or a float with an integral value (B.6 parses the counts with float())."""
+    try:
+        return int(text)
+    except ValueError:
+        value = float(text)
+        if not (math.isfinite(value) and value.is_integer()):
+            raise ValueError(f"counter {text!r} is not a whole number") from None
+        return int(value)
+
+
 def parse_encoder_line(line: str) -> EncoderReading:
     """One CSV line ``stamp,RL,RR,FR,FL,mode,steer``; raises ``LogFormatError`` when malformed."""
     parts = [p.strip() for p in line.strip().split(",")]
@@ -290,7 +301,7 @@ def parse_encoder_line(line: str) -> EncoderReading:
         raise LogFormatError(f"expected 7 comma-separated fields, got {len(parts)}")
     try:
         stamp = float(parts[0])
-        ticks = tuple(int(p) for p in parts[1:5])
+        ticks = tuple(_count(p) for p in parts[1:5])
         steer = float(parts[6])
     except ValueError as exc:
         raise LogFormatError(f"bad number ({exc})") from None

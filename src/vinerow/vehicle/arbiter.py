@@ -46,7 +46,7 @@ class ArbiterConfig:
 
     rate_hz: float = 10.0  # B.5 line 172: rospy.Rate(10); one step() per tick
     securetime_s: float = 5.0  # B.5 line 28: securetime
-    pulse_gap_s: float = 1.0  # B.5: time.sleep(1) after each robo_io pulse
+    pulse_gap_s: float = 1.0  # B.5: sleep(1) after each robo_io pulse
     accel_per_tick: float = 0.05  # B.5 line 26: AccelRate (normalised V per tick)
     decel_per_tick: float = 0.05  # B.5 line 25: DecelRate
     secure_bound: float = 0.07  # B.5 line 27: secure_bound

@@ -62,7 +62,7 @@ def transition_pulses(source: SteeringMode, target: SteeringMode) -> tuple[str, 
 @dataclass(frozen=True)
 class ModeConfig:
     securetime_s: float = 5.0  # B.5 line 28: securetime
-    pulse_gap_s: float = 1.0  # B.5: time.sleep(1) after each robo_io pulse
+    pulse_gap_s: float = 1.0  # B.5: sleep(1) after each robo_io pulse
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.securetime_s) and self.securetime_s >= 0):
