@@ -352,3 +352,53 @@ def test_odom_node_known_encoder_sequence_and_garbled_strings(ros_node: Any, ros
     wait_until(lambda: abs(tf_x() - x_tf) < 1e-6, 10, "tf odom -> base_link at the last pose")
     assert alive(proc)
     odom.close()
+
+
+class ScriptedPad:
+    """A Gamepad (vinerow.vehicle.teleop protocol) replaying a fixed sequence of states."""
+
+    def __init__(self, states: list[tuple[tuple[float, ...], tuple[int, ...]]]) -> None:
+        self.states = states
+        self.i = 0
+        self.closed = False
+
+    def read(self, now_s: float) -> Any:
+        from vinerow.vehicle.teleop import JoyState
+
+        axes, buttons = self.states[min(self.i, len(self.states) - 1)]
+        self.i += 1
+        return JoyState(now_s, axes, buttons)
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_gamepad_node_publishes_joy_on_change_and_autorepeat(ros_node: Any, roscore: str, start_node: Any,
+                                                            tmp_path: Path) -> None:
+    rospy = ros_node
+    from sensor_msgs.msg import Joy
+
+    from vinerow.ros.gamepad_node import GamepadNode
+
+    # without a pad (no evdev device here) the node stays up and keeps trying
+    proc = start_node("gamepad", "__name:=gamepad_test", "_device:=/dev/input/nonexistent")
+    got = Collector(rospy, "/joy", Joy)
+    rest = ((0.0,) * 4 + (1.0, 1.0, 0.0, 0.0), (0,) * 15)
+    pressed = ((0.0,) * 4 + (-1.0, -1.0, 0.0, 0.0), (1,) + (0,) * 14)
+    pad = ScriptedPad([rest] * 10 + [pressed] * 10 + [rest] * 40)
+    node = GamepadNode(rospy, pad=pad)
+    wait_until(lambda: pad.i >= 60, 10, "the scripted pad to be read")
+    time.sleep(0.3)
+    node.timer.shutdown()
+    msgs = got.take()
+    axes = [tuple(m.axes) for m in msgs]
+    assert pressed[0] in axes
+    assert axes[-1] == rest[0]
+    assert list(msgs[axes.index(pressed[0])].buttons) == list(pressed[1])
+    # 60 polls at 50 Hz = 1.2 s: the changes plus the 20 Hz repeats, not one message per poll
+    assert 15 <= len(msgs) <= 45, len(msgs)
+    time.sleep(1.5)
+    assert alive(proc)
+    log = "\n".join(p.read_text() for p in tmp_path.glob("gamepad_*.log"))
+    assert "no gamepad" in log
+    got.close()
