@@ -50,7 +50,6 @@ class LoopConfig:
     physics_hz: float = 100.0
     max_time_s: float = 400.0
     stopped_timeout_s: float = 4.0  # end the run after the robot has stood still this long under a stop command
-    end_margin_m: float = 0.3  # the run ends when base_link is this far past the end of the followed face
     full_frames: bool = False  # render every pixel to full range (recording, ROS) instead of the crop's band
     chassis_length_m: float = 1.01  # footprint: wheelbase + 2 wheel radii
     chassis_width_m: float = 0.66  # footprint: track + wheel width

@@ -1,0 +1,88 @@
+"""``vinerow sim`` and ``vinerow compare`` end to end (small worlds, short runs)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from vinerow.cli import main
+from vinerow.sim.world import World, block_spec, world_to_json
+
+KEYS = ("sim_time_s", "wall_time_s", "lateral_error_rms_m", "lateral_error_max_m", "heading_error_rms_deg",
+        "mode_changes", "collisions", "distance_m")
+
+
+@pytest.fixture(scope="module")
+def world_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    p = tmp_path_factory.mktemp("w") / "small.json"
+    p.write_text(json.dumps(world_to_json(World.from_spec(block_spec(seed=1, rows=2, length_m=4.0)))))
+    return p
+
+
+def test_sim_json_and_out(world_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    code = main(["sim", "--world", str(world_file), "--controller", "tracking", "--filter", "cv", "--speed", "0.6",
+                 "--max-time", "4", "--seed", "2", "--json", "--out", str(out)])
+    assert code == 0
+    metrics = json.loads(capsys.readouterr().out)
+    for key in KEYS:
+        assert key in metrics
+    assert metrics["seed"] == 2
+    assert metrics["controller"] == "tracking"
+    for name in ("trajectory.csv", "world.json", "metrics.json", "report.html"):
+        assert (out / name).is_file()
+    header = (out / "trajectory.csv").read_text().splitlines()[0]
+    assert header.startswith("t,x,y,yaw,mode")
+
+
+def test_sim_table_and_default_out(world_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(tmp_path)
+    code = main(["sim", "--world", str(world_file), "--max-time", "2"])
+    captured = capsys.readouterr()
+    assert code == 0
+    assert "lateral_error_rms_m" in captured.out
+    assert "vinerow-sim" in captured.out
+    assert (tmp_path / "vinerow-sim" / "report.html").is_file()
+    assert "simulating" in captured.err  # the progress bar goes to stderr
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["sim", "--scenario", "moon"], "unknown scenario"),
+        (["sim", "--controller", "magic", "--max-time", "1"], "unknown controller"),
+        (["sim", "--filter", "magic", "--max-time", "1"], "unknown filter"),
+    ],
+)
+def test_sim_bad_arguments(argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_sim_bad_world_names_the_field(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    d = world_to_json(World.from_spec(block_spec(seed=1, rows=2, length_m=4.0)))
+    d["posts"]["radius_m"] = -1
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(d))
+    assert main(["sim", "--world", str(p)]) == 2
+    assert "posts.radius_m" in capsys.readouterr().err
+
+
+def test_sim_missing_world_file(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["sim", "--world", "/nonexistent/w.json"])
+    assert exc.value.code == 2
+
+
+def test_compare_small(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["compare", "--scenarios", "straight", "--runs", "tracking/cv", "thesis/thesis", "--max-time", "2",
+                 "--out", str(tmp_path)])
+    captured = capsys.readouterr()
+    assert code == 0
+    assert "RMS cm" in captured.out
+    assert "tracking" in captured.out
+    assert (tmp_path / "compare.png").is_file()
+    assert main(["compare", "--scenarios", "block"]) == 2
