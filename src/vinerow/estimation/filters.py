@@ -260,8 +260,8 @@ class CVKalmanConfig:
 
     heading_accel_noise_degps2: float = 2.0  # sigma_a of the heading (deg/s² per √Hz)
     distance_accel_noise_mps2: float = 0.05  # sigma_a of the distance (m/s² per √Hz)
-    heading_noise_deg: float = 0.5  # measurement sigma of the plane's heading
-    distance_noise_m: float = 0.01  # measurement sigma of the plane's distance
+    heading_noise_deg: float = 1.3  # measurement sigma of the plane's heading (simulated D435 at 0.3 m: 1.28 deg)
+    distance_noise_m: float = 0.03  # measurement sigma of the plane's distance (simulated canopy: 2.6 cm)
     initial_heading_rate_sigma_degps: float = 10.0  # prior on the rates at (re)initialisation
     initial_distance_rate_sigma_mps: float = 0.3
     gate_probability: float = 0.9999  # chi-square gate, 2 dof: reject innovations beyond this quantile
