@@ -249,3 +249,71 @@ def test_accuracy_with_encoder_read_jitter() -> None:
     rel, yaw_deg = _run(M.FOUR_WD, LOCK, 0.5, 30.0, noise=1.0)
     assert rel < 0.005
     assert yaw_deg < 1.0
+
+
+# ------------------------------------------------------------ B.6 transcribed
+def _b6_velocity(state: str, w: int, dg: np.ndarray, dt: float) -> tuple[float, float, float]:
+    """Appendix B.6 lines 13-21 and 59-130, transcribed (``dg = le - ce`` there; here the forward-positive deltas)."""
+    big_r = 0.13
+    enc_res = (np.pi * 2) / 4096
+    diag = np.sqrt(0.58**2 + 0.75**2) / 2
+    steerang = np.pi / 6
+    width, depth = 0.58, 0.75
+    cir2wd = np.array([depth / 2, (width / 2) + depth * np.tan(np.pi / 2 - steerang), 0])
+    cir4wd = np.array([0, (width / 2) + (depth / 2) * np.tan(np.pi / 2 - steerang), 0])
+    if state == "circ":
+        dth = big_r * enc_res * (np.abs(dg)).mean() / diag
+        return 0.0, 0.0, float(np.sign(dg[1]) * dth / dt)
+    if state in ("2wd", "4wd") and w == 0:
+        return float(big_r * enc_res * dg.mean() / dt), 0.0, 0.0
+    dst = big_r * enc_res * dg
+    if state == "2wd" and w == -1:
+        dst = (1 / dt) * np.array([dst[0] / (width / 2 + cir2wd[1]), dst[1] / (cir2wd[1] - width / 2),
+                                   dst[2] / np.sqrt(depth**2 + (cir2wd[1] - width / 2) ** 2),
+                                   dst[3] / np.sqrt(depth**2 + (cir2wd[1] + width / 2) ** 2)])
+        omg = np.array([0, 0, (np.abs(dst)).mean()])
+        vel = np.cross(-omg, cir2wd)
+        return float(vel[0]), float(vel[1]), float(-omg[2])
+    if state == "2wd" and w == 1:
+        dst = (1 / dt) * np.array([dst[0] / (cir2wd[1] - width / 2), dst[1] / (width / 2 + cir2wd[1]),
+                                   dst[2] / np.sqrt(depth**2 + (cir2wd[1] + width / 2) ** 2),
+                                   dst[3] / np.sqrt(depth**2 + (cir2wd[1] - width / 2) ** 2)])
+        omg = np.array([0, 0, (np.abs(dst)).mean()])
+        vel = np.cross(omg, np.array([cir2wd[0], -cir2wd[1], cir2wd[2]]))
+        return float(vel[0]), float(vel[1]), float(omg[2])
+    if state == "4wd" and w == -1:
+        dss = (1 / dt) * np.array([dst[0] / np.sqrt((depth / 2) ** 2 + (cir4wd[1] + width / 2) ** 2),
+                                   dst[1] / np.sqrt((depth / 2) ** 2 + (cir4wd[1] - width / 2) ** 2),
+                                   dst[2] / np.sqrt((depth / 2) ** 2 + (cir4wd[1] - width / 2) ** 2),
+                                   dst[3] / np.sqrt((depth / 2) ** 2 + (cir4wd[1] + width / 2) ** 2)])
+        omg = np.array([0, 0, (np.abs(dss)).mean()])
+        vel = np.cross(-omg, cir4wd)
+        return float(vel[0]), float(vel[1]), float(-omg[2])
+    assert state == "4wd"
+    assert w == 1
+    dss = (1 / dt) * np.array([dst[0] / np.sqrt((depth / 2) ** 2 + (cir4wd[1] - width / 2) ** 2),
+                               dst[1] / np.sqrt((depth / 2) ** 2 + (cir4wd[1] + width / 2) ** 2),
+                               dst[2] / np.sqrt((depth / 2) ** 2 + (cir4wd[1] + width / 2) ** 2),
+                               dst[3] / np.sqrt((depth / 2) ** 2 + (cir4wd[1] - width / 2) ** 2)])
+    omg = np.array([0, 0, (np.abs(dss)).mean()])
+    vel = np.cross(omg, np.array([cir4wd[0], -cir4wd[1], cir4wd[2]]))
+    return float(vel[0]), float(vel[1]), float(omg[2])
+
+
+@pytest.mark.parametrize(("mode", "w"), [(M.TWO_WD, -1), (M.TWO_WD, 1), (M.FOUR_WD, -1), (M.FOUR_WD, 1),
+                                         (M.TWO_WD, 0), (M.CIRC, -1)])
+def test_velocities_match_the_listing_forward_and_differ_in_reverse(mode: SteeringMode, w: int) -> None:
+    _, k = mode_basis(mode, float(w), G)
+    for sign in (1.0, -1.0):
+        ticks = np.round(sign * 0.4 * k * TPM).astype(int)  # 0.4 m of motion in 1 s
+        odo = WheelOdometry()
+        odo.update(EncoderReading(0.0, (0, 0, 0, 0), mode, float(w)))
+        est = odo.update(EncoderReading(1.0, tuple(int(t) for t in ticks), mode, float(w)))  # type: ignore[arg-type]
+        assert est is not None
+        b6 = _b6_velocity(mode.value, w, ticks.astype(float), 1.0)
+        ours = (est.vx_mps, est.vy_mps, est.wz_radps)
+        if sign > 0 or mode is M.CIRC or w == 0:
+            assert ours == pytest.approx(b6, abs=2e-4)  # the ICR terms of both W branches are right
+        else:
+            assert ours == pytest.approx(tuple(-v for v in b6), abs=2e-4)  # B.6 drives forward when reversing
+            assert b6[0] > 0

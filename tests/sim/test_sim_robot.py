@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from vinerow.config import RobotGeometry
 from vinerow.errors import ConfigError, SimulationError
-from vinerow.records import DriveCommand, Pose2D, SteeringMode
+from vinerow.records import DriveCommand, Pose2D, SteeringMode, VelocityCommand
 from vinerow.sim.robot import RobotState, SimRobot, SimRobotConfig
 from vinerow.vehicle.arbiter import Arbiter
 from vinerow.vehicle.kinematics import circ_radius_m, turn_radius_m, wheel_angles
@@ -152,8 +152,6 @@ def test_encoder_noise_is_seeded() -> None:
 
 
 def test_with_the_arbiter_no_wheel_spins_while_transitioning() -> None:
-    from vinerow.records import VelocityCommand
-
     arb = Arbiter.autonomous()
     robot = SimRobot()
     plan = [VelocityCommand(0.3)] * 40 + [VelocityCommand(0.0, -0.2)] * 150 + [VelocityCommand(0.0, 0.0, 0.2)] * 150
@@ -280,3 +278,34 @@ def test_bad_inputs() -> None:
         SimRobotConfig(encoder_start_ticks=(0, 0, 0))  # type: ignore[arg-type]
     with pytest.raises(ConfigError):
         SimRobotConfig(counter_bits=12)
+
+
+PLANS = st.sampled_from(
+    [
+        None,
+        VelocityCommand(0.3), VelocityCommand(0.0, -0.2), VelocityCommand(0.0, 0.2), VelocityCommand(0.0, 0.0, 0.3),
+        VelocityCommand(0.3, 0.0, 0.2), VelocityCommand(-0.4, 0.0, -0.1), VelocityCommand(),
+    ]
+)
+
+
+@settings(max_examples=30, derandomize=True, deadline=None)
+@given(segments=st.lists(st.tuples(PLANS, st.integers(1, 90)), min_size=1, max_size=6), feedback=st.booleans())
+def test_property_arbiter_and_sim_no_wheel_motion_during_a_mode_change(
+    segments: list, feedback: bool  # type: ignore[type-arg]
+) -> None:
+    arb = Arbiter.autonomous()
+    robot = SimRobot()
+    t = 0.0
+    for cmd, n in segments:
+        for _ in range(n):
+            out = arb.step(t, planner=cmd, wheels_mode=robot.state.settled_mode if feedback else None)
+            before = robot.state
+            s = robot.step(out.drive, 0.1)
+            if out.drive.transitioning:
+                assert out.drive.speed_mps == 0.0
+            if s.transitioning:
+                assert np.all(s.wheel_speeds_radps == 0.0)
+                assert s.pose == before.pose
+                assert s.encoder_ticks == before.encoder_ticks
+            t += 0.1
