@@ -317,3 +317,14 @@ def test_velocities_match_the_listing_forward_and_differ_in_reverse(mode: Steeri
         else:
             assert ours == pytest.approx(tuple(-v for v in b6), abs=2e-4)  # B.6 drives forward when reversing
             assert b6[0] > 0
+
+
+def test_slip_makes_wheel_odometry_over_read() -> None:
+    """On soil the encoders see the rim travel: the distance reads (1 - slip)^-1 too long."""
+    robot = SimRobot(slip_model=lambda soil, r, w, n: (0.2, 0.01))
+    odo = WheelOdometry()
+    odo.update(robot.encoder_reading())
+    for _ in range(400):
+        robot.step(DriveCommand(M.TWO_WD, 0.5), 0.05, lambda x, y: "soil")  # type: ignore[arg-type,return-value]
+        odo.update(robot.encoder_reading())
+    assert odo.pose.x_m == pytest.approx(robot.state.pose.x_m / 0.8, rel=1e-3)
