@@ -23,8 +23,8 @@ LAYERS: dict[str, int] = {
     "sim": 3,
     "io": 4,
     "ros": 5,
-    "cli": 5,
-    "__main__": 6,
+    "cli": 6,  # the command line may start the ROS nodes (vinerow ros)
+    "__main__": 7,
     "__init__": 0,
 }
 ZERO_ORDER = {"errors": 0, "records": 1, "config": 1, "geometry": 2}
