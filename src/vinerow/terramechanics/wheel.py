@@ -71,7 +71,7 @@ def gauss_nodes(order: int, power: float = _SUBST_POWER, panels: int = 1) -> tup
 _NODES, _WEIGHTS = gauss_nodes(GAUSS_ORDER)
 # Braking (s < 0): the shear displacement j changes sign inside the contact, and the shear factor
 # sign(j)(1 - exp(-|j|/K)) has a jump in its second derivative there; panels keep the error small.
-BRAKING_PANELS = 3
+BRAKING_PANELS = 4
 _NODES_BRAKING, _WEIGHTS_BRAKING = gauss_nodes(GAUSS_ORDER, panels=BRAKING_PANELS)
 
 
