@@ -85,15 +85,23 @@ def alive(proc: subprocess.Popen[Any]) -> bool:
 def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: str, start_node: Any,
                                                       tmp_path: Path) -> None:
     rospy = ros_node
+    from geometry_msgs.msg import Twist
+
     from vinerow.ros.messages import wall_class
 
     rng = np.random.default_rng(7)
     proc = start_node("plane", "__name:=plane_test")
+    # the whole chain: clouds -> plane node -> motion node (tf from the URDF) -> cmd_vel
+    start_robot_state_publisher(start_node)
+    motion = start_node("motion", "__name:=motion_chain", "_filter:=thesis")
+    cmds = Collector(rospy, "/cmd_vel", Twist)
+    decisions = Collector(rospy, "/motion_chain/decision", String)
     walls = Collector(rospy, "/wallinfo/LatCam_frame", wall_class())
     stats = Collector(rospy, "/plane_test/stats", String)
     pub = rospy.Publisher("/LatCam/depth/color/points", PointCloud2, queue_size=1)
     wait_until(lambda: "/plane_test" in subscribers(roscore, "/LatCam/depth/color/points"), 30, "plane node")
     wait_until(lambda: pub.get_num_connections() > 0, 10, "connection to the plane node")
+    wait_until(lambda: "/motion_chain" in subscribers(roscore, "/wallinfo/LatCam_frame"), 30, "motion node")
     clouds = [cloud_msg(rospy, wall_cloud(rng)) for _ in range(4)]
     # bad input first: no z field, empty cloud, truncated data -> logged and dropped, node alive
     bad_fields = cloud_msg(rospy, wall_cloud(rng, 4, 4))
@@ -130,6 +138,18 @@ def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: st
     assert summary["process_ms_p99"] < 33.0, summary
     assert summary["latency_ms_p99"] < 100.0, summary  # no growing backlog: the newest frame is processed
     assert abs(summary["latency_ms_trend"]) < 20.0, summary
+    # the motion node saw the same walls: 0.6 m / cos from the camera + 0.29 m mount = 0.887 m from base_link.
+    # The wall is turned by atan(0.1) = 5.7 deg: nx = +sin(5.7 deg) = +0.0995 in base_link (camera x = -base x),
+    # between nx_in = 0.05 and nx_out = 0.15 with nx_flg never set: B.4 lines 149-153 rotate, nx > 0 -> leftRot
+    # (angular.z = +0.2), through the thesis Kalman filter.
+    measured = [d for d in (json.loads(m.data) for m in decisions.take()) if d["distance_m"] is not None]
+    assert len(measured) >= 0.7 * n_sent
+    last = measured[-1]
+    assert last["distance_m"] == pytest.approx(D0 / s + 0.29, abs=0.01), last
+    assert last["nx"] == pytest.approx(SLOPE / s, abs=0.01), last
+    assert last["decision"] == "leftRot", last
+    assert any(c.angular.z == pytest.approx(0.2) for c in cmds.take()[-20:])
+    assert alive(motion)
     # the cropped cloud is published while someone listens: finite points inside the thesis box only
     cropped = Collector(rospy, "/wallinfo/pc", PointCloud2)
     wait_until(lambda: "/pytest_probe" in "".join(subscribers(roscore, "/wallinfo/pc")), 10, "pc subscription")
@@ -146,7 +166,7 @@ def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: st
     assert len(pc) > 0.8 * H * W
     assert np.all(np.isfinite(pc))
     assert np.all((pc[:, 2] > 0.1) & (pc[:, 2] < 1.0) & (pc[:, 1] > -0.6) & (pc[:, 1] < 0.3))
-    for c in (walls, stats, cropped):
+    for c in (walls, stats, cropped, cmds, decisions):
         c.close()
 
 
@@ -402,3 +422,35 @@ def test_gamepad_node_publishes_joy_on_change_and_autorepeat(ros_node: Any, rosc
     log = "\n".join(p.read_text() for p in tmp_path.glob("gamepad_*.log"))
     assert "no gamepad" in log
     got.close()
+
+
+def test_ros_up_starts_the_pipeline_and_stops_it(ros_node: Any, roscore: str, start_node: Any) -> None:
+    import signal
+
+    master = xmlrpc.client.ServerProxy(roscore)
+
+    def node_names() -> set[str]:
+        _, _, (pubs, subs, _srv) = master.getSystemState("/pytest")
+        return {n for _, nodes in pubs + subs for n in nodes}
+
+    proc = start_node("up", "plane", "motion")
+    wanted = {"/plane_detection", "/motion_control", "/robot_state_publisher"}
+    wait_until(lambda: wanted <= node_names(), 40, f"{wanted} to come up")
+    code, _, urdf = master.getParam("/pytest", "/robot_description")
+    assert code == 1
+    assert "LatCam_depth_optical_frame" in urdf
+    proc.send_signal(signal.SIGINT)
+    proc.wait(20)
+    # every child went with it: their XML-RPC servers are gone
+
+    def gone(name: str) -> bool:
+        code, _, uri = master.lookupNode("/pytest", name)
+        if code != 1:
+            return True
+        try:
+            xmlrpc.client.ServerProxy(uri).getPid("/pytest")
+        except OSError:
+            return True
+        return False
+
+    wait_until(lambda: all(gone(n) for n in wanted), 15, "the nodes to stop")
