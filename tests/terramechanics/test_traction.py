@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from vinerow.errors import ConfigError
 from vinerow.terramechanics.soils import get_soil
-from vinerow.terramechanics.traction import distribute_torque, redistribute_by_slip, wheel_curves
+from vinerow.terramechanics.traction import distribute_torque, redistribute_by_slip, slip_at_torque, wheel_curves
 from vinerow.terramechanics.wheel import wheel_forces
 
 R, B = 0.13, 0.08
@@ -109,3 +109,28 @@ def test_property_min_power_never_costs_more_than_equal_torque(loads: list[float
     if a.feasible:
         assert a.total_pull_n == pytest.approx(pull, abs=0.2)
         assert a.power_per_speed_n <= b.power_per_speed_n * (1 + 1e-3)
+
+
+@pytest.mark.parametrize("slip", [-0.6, -0.1, 0.0, 0.05, 0.3, 0.8])
+def test_slip_at_torque_inverts_the_torque_curve(slip: float) -> None:
+    soil = get_soil("sandy loam")
+    f = wheel_forces(soil, R, B, 147.0, slip)
+    s, z, dp = slip_at_torque(soil, R, B, 147.0, float(f.torque_nm))
+    assert s == pytest.approx(slip, abs=1e-5)
+    assert z == pytest.approx(float(f.sinkage_m), rel=1e-4)
+    assert dp == pytest.approx(float(f.drawbar_pull_n), abs=1e-3)
+
+
+def test_slip_at_torque_spins_and_locks() -> None:
+    soil = get_soil("clayey soil")
+    assert slip_at_torque(soil, R, B, 147.0, 50.0)[0] == 1.0
+    assert slip_at_torque(soil, R, B, 147.0, -50.0)[0] == -1.0
+    with pytest.raises(ConfigError):
+        slip_at_torque(soil, R, B, 147.0, float("inf"))
+
+
+def test_equal_torque_strategy_is_the_quasi_static_wheel() -> None:
+    d = distribute_torque(SOFT_PATCH, R, B, LOADS, 5.0, strategy="equal_torque")
+    for i, soil in enumerate(SOFT_PATCH):
+        s, _z, _dp = slip_at_torque(soil, R, B, 147.0, float(d.torque_nm[i]))
+        assert s == pytest.approx(float(d.slip[i]), abs=2e-3)

@@ -22,6 +22,11 @@ Two pieces, both pure:
     and equal torques; with different soils or loads it shifts torque to the
     wheels with grip.
 
+* :func:`slip_at_torque` (quasi-static wheel for a torque-driven simulator): the
+  wheel spin settles much faster than the chassis moves, so under a motor
+  torque ``T`` a wheel runs at the slip where the soil's resisting torque
+  ``M_D(s)`` equals ``T``; its drawbar pull at that slip drives the robot.
+
 * :func:`redistribute_by_slip` (feedback, model free): given a total torque
   and the measured per-wheel slips (``vinerow.estimation.slip``), take torque
   from wheels slipping above a target and give it to the others, keeping the
@@ -241,6 +246,58 @@ def distribute_torque(
     denom = np.maximum(1.0 - slips, 1e-3)
     total_power = float(np.sum(torque / (r * denom)))
     return TorqueDistribution(strategy, torque, slips, pull, sinkage, float(required_pull_n), total_power, feasible)
+
+
+def slip_at_torque(
+    soil: Soil,
+    radius_m: float,
+    width_m: float,
+    load_n: float,
+    torque_nm: float,
+    *,
+    model: WheelModel = DEFAULT_MODEL,
+    tolerance: float = 1e-7,
+) -> tuple[float, float, float]:
+    """(slip, sinkage_m, drawbar_pull_n) of a wheel whose motor torque ``torque_nm`` balances the soil.
+
+    Slip 1.0 when the torque exceeds what the soil resists even at full slip
+    (the wheel spins up), -1.0 below the locked-wheel torque.  Illinois
+    regula falsi on [0, 1] for driving torques, [-1, 0] for braking ones.
+    """
+    if not math.isfinite(torque_nm):
+        raise ConfigError(f"torque_nm must be finite, got {torque_nm!r}")
+
+    def at(slip: float, guess: float | None = None) -> tuple[float, float, float]:
+        f = wheel_forces(soil, radius_m, width_m, load_n, slip, model=model, sinkage_guess_m=guess)
+        return float(f.torque_nm) - torque_nm, float(f.sinkage_m), float(f.drawbar_pull_n)
+
+    g0, z0, p0 = at(0.0)
+    if g0 == 0.0:
+        return 0.0, z0, p0
+    end = 1.0 if g0 < 0.0 else -1.0
+    g1, z1, p1 = at(end, z0)
+    if (g1 < 0.0) == (g0 < 0.0):
+        return end, z1, p1  # spins (or locks)
+    lo, glo, hi, ghi = (0.0, g0, end, g1) if end > 0 else (end, g1, 0.0, g0)
+    z, side = z0, 0
+    for _ in range(200):
+        mid = (lo * ghi - hi * glo) / (ghi - glo)
+        if not lo < mid < hi:
+            mid = 0.5 * (lo + hi)
+        gm, z, pm = at(mid, z)
+        if abs(gm) <= 1e-9 * max(abs(torque_nm), 1e-6) or hi - lo <= tolerance:
+            return mid, z, pm
+        if gm < 0.0:
+            lo, glo = mid, gm
+            if side == -1:
+                ghi *= 0.5
+            side = -1
+        else:
+            hi, ghi = mid, gm
+            if side == 1:
+                glo *= 0.5
+            side = 1
+    return mid, z, pm
 
 
 def redistribute_by_slip(
