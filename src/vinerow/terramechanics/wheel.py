@@ -27,9 +27,11 @@ thesis prints ``cot psi``).
 Numerics: each region is integrated with fixed-order Gauss-Legendre after the
 substitution ``theta = theta_end -/+ Delta u^3`` that removes most of the
 ``h^n`` endpoint singularity; the front and rear nodes are mirrored so both
-regions share one ``h^n`` evaluation.  The sinkage solve is a safeguarded
-log-log secant on ``theta_1`` (the vertical force is close to a power law of
-``theta_1``) with a bisection fallback, all wheels in one numba call.
+regions share one ``h^n`` evaluation; braking uses composite panels (the
+shear displacement changes sign inside the contact).  The sinkage solve is a
+bracketed Newton step in log-log coordinates on ``theta_1`` (the vertical
+force is close to a power law of ``theta_1``; its derivative comes from the
+same quadrature loop) with a bisection fallback, all wheels in one numba call.
 """
 
 from __future__ import annotations
@@ -242,7 +244,7 @@ def _integrals(
 @njit(cache=True, fastmath=False, nogil=True)  # type: ignore[misc]
 def _solve_wheels(p: Any, loads: Any, slips: Any, tanbs: Any, guesses: Any, out: Any) -> tuple[int, int]:
     """Solve every wheel; returns (status, index). Status 0 ok, 1 bad load, 2 bad slip, 3 cannot carry,
-    4 bad slip angle, 5 bad sinkage guess.  ``p`` is the parameter vector of :func:`_param_vector`."""
+    4 bad slip angle, 5 bad sinkage guess, 6 no convergence.  ``p`` is the parameter vector of :func:`_param_vector`."""
     r, b, n, kc, kphi, c, tanphi, inv_k = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
     gamma, d1, d2, c1, c2, th2 = p[8], p[9], p[10], p[11], p[12], p[13]
     m = out.shape[1]
@@ -309,7 +311,7 @@ def _solve_wheels(p: Any, loads: Any, slips: Any, tanbs: Any, guesses: Any, out:
                 break
             x = nx
         if not ok:
-            return 3, i
+            return 6, i
         out[0, i] = r * (1.0 - math.cos(x))
         out[1, i] = fx * rb
         out[2, i] = tq * r * rb
@@ -486,6 +488,10 @@ def _raise(
         raise ConfigError("slip_angle_rad must be finite")
     if status == 5:
         raise ConfigError(f"sinkage_guess_m must be >= 0 and finite, got {pick(guesses)!r}")
+    if status == 6:  # not seen in tests; kept so that a failure is an error, never a wrong number
+        raise SoilError(
+            f"soil {soil.name!r}: the sinkage solve did not converge for {pick(loads):.1f} N at slip {pick(slips):.3f}"
+        )
     raise SoilError(
         f"soil {soil.name!r} cannot carry {pick(loads):.1f} N on a wheel of radius {r} m and width {b} m "
         f"at slip {pick(slips):.3f}: the sinkage would exceed the wheel radius"
