@@ -69,6 +69,8 @@ class Row:
     median_ms: float
     p95_ms: float
     inliers: int
+    cpu_median_ms: float = math.nan
+    cpu_p95_ms: float = math.nan
     pcl_ms: float = math.nan  # PCL on the organized frame (crop as NaN, as B.3's setKeepOrganized(true))
     pcl_inliers: int = -1
     pcl_dense_ms: float = math.nan  # PCL on the dense cloud of the finite points inside the box
@@ -113,19 +115,26 @@ def mixed_frame() -> np.ndarray:
     return out.astype(np.float32)
 
 
-def time_fit(points: np.ndarray, config: PlaneConfig, repeats: int) -> tuple[list[float], object]:
-    times = []
+def time_fit(points: np.ndarray, config: PlaneConfig, repeats: int) -> tuple[list[float], list[float], object]:
+    """Wall-clock and thread-CPU times (ms) of ``repeats`` fits with seeds 0..repeats-1.
+
+    The CPU time (``time.thread_time``) leaves out the time the thread was
+    preempted by other processes on the shared cores; the wall time does not.
+    """
+    wall, cpu = [], []
     plane = None
     gc.disable()
     try:
         for seed in range(repeats):
             rng = np.random.default_rng(seed)
+            c0 = time.thread_time()
             t0 = time.perf_counter()
             plane = fit_plane(points, config, rng)
-            times.append((time.perf_counter() - t0) * 1e3)
+            wall.append((time.perf_counter() - t0) * 1e3)
+            cpu.append((time.thread_time() - c0) * 1e3)
     finally:
         gc.enable()
-    return times, plane
+    return wall, cpu, plane
 
 
 def run_pcl(path: Path, repeats: int) -> tuple[float, int]:
@@ -270,7 +279,7 @@ def main() -> int:
                 box = CropBox() if crop else None
                 config = PlaneConfig(crop=box)
                 try:
-                    times, plane = time_fit(pts, config, args.repeats)
+                    times, cpu, plane = time_fit(pts, config, args.repeats)
                 except Exception as exc:  # a crop may leave too little of a real frame
                     print(f"{label} crop={crop}: {exc}", file=sys.stderr)
                     continue
@@ -282,6 +291,8 @@ def main() -> int:
                     median_ms=statistics.median(times),
                     p95_ms=float(np.percentile(times, 95)),
                     inliers=plane.inliers,  # type: ignore[attr-defined]
+                    cpu_median_ms=statistics.median(cpu),
+                    cpu_p95_ms=float(np.percentile(cpu, 95)),
                 )
                 if normal is not None:
                     errs_deg, errs_mm = [], []
@@ -308,7 +319,8 @@ def main() -> int:
                 rows.append(row)
                 print(
                     f"{label:32s} crop={crop!s:5s} pts {row.points:6d} med {row.median_ms:.3f} "
-                    f"p95 {row.p95_ms:.3f} ms  inl {row.inliers} pcl {row.pcl_inliers} ({fmt(row.pcl_ms, '.1f')} ms) "
+                    f"p95 {row.p95_ms:.3f} ms (cpu {row.cpu_median_ms:.3f} / {row.cpu_p95_ms:.3f})  inl {row.inliers} "
+                    f"pcl {row.pcl_inliers} ({fmt(row.pcl_ms, '.1f')} ms) "
                     f"dense {row.pcl_dense_inliers} ({fmt(row.pcl_dense_ms, '.1f')} ms) "
                     f"o3d {row.o3d_inliers} ({fmt(row.o3d_ms, '.1f')} ms) "
                     f"dense {row.o3d_dense_inliers} ({fmt(row.o3d_dense_ms, '.1f')} ms)",
@@ -330,11 +342,13 @@ def main() -> int:
         shutil.rmtree(tmp, ignore_errors=True)
 
     print()
-    print("| frame | crop | points | vinerow median ms | p95 ms | inliers | normal err deg | offset err mm |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    print("| frame | crop | points | median ms | p95 ms | CPU median ms | CPU p95 ms | inliers "
+          "| normal err deg | offset err mm |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         print(
             f"| {r.frame} | {'thesis' if r.crop else 'none'} | {r.points} | {r.median_ms:.3f} | {r.p95_ms:.3f} "
+            f"| {r.cpu_median_ms:.3f} | {r.cpu_p95_ms:.3f} "
             f"| {r.inliers} | {fmt(r.err_deg, '.4f')} | {fmt(r.err_mm, '.3f')} |"
         )
     print()
@@ -354,7 +368,14 @@ def main() -> int:
             f"| {r.o3d_dense_inliers} | {fmt(r.o3d_dense_ms, '.1f')} | {fmt(r.o3d_dense_ms / v, '.0f')} |"
         )
     print()
-    print(f"worst median {max(r.median_ms for r in rows):.3f} ms, worst p95 {max(r.p95_ms for r in rows):.3f} ms")
+    print(
+        f"worst median {max(r.median_ms for r in rows):.3f} ms, "
+        f"worst p95 {max(r.p95_ms for r in rows):.3f} ms (wall clock)"
+    )
+    print(
+        f"worst CPU median {max(r.cpu_median_ms for r in rows):.3f} ms, "
+        f"worst CPU p95 {max(r.cpu_p95_ms for r in rows):.3f} ms (thread CPU time)"
+    )
     for label, attr in (("PCL organized", "pcl_ms"), ("PCL dense", "pcl_dense_ms"),
                         ("Open3D organized", "o3d_ms"), ("Open3D dense", "o3d_dense_ms")):  # fmt: skip
         ratios = [getattr(r, attr) / r.median_ms for r in rows if not math.isnan(getattr(r, attr))]

@@ -400,3 +400,18 @@ def test_normal_is_unit_and_towards_the_origin(seed, n, spread) -> None:
     foot = -plane.offset_m * plane.normal  # the plane point closest to the origin
     assert float(plane.normal @ (np.zeros(3) - foot)) >= 0.0
     assert 3 <= plane.inliers <= plane.points == n
+
+
+def test_no_copy_of_the_frame() -> None:
+    """The crop is folded into the passes: a fit allocates far less than the frame (numpy allocations)."""
+    import tracemalloc
+
+    frame = synthetic_wall_frame(np.random.default_rng(12))
+    fit_plane(frame.points)
+    tracemalloc.start()
+    try:
+        fit_plane(frame.points)
+        _current, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 0.1 * frame.points.nbytes

@@ -195,10 +195,11 @@ def _raise_too_few(rows: NDArray[np.floating], box: CropBox | None, inside: int)
         raise InvalidCloud(f"point cloud has no finite points ({rows.shape[0]} points, all NaN or infinite)")
     if finite < 3:
         raise InvalidCloud(f"point cloud has only {finite} finite points; a plane needs at least 3")
-    assert box is not None or inside == finite
+    if box is None:
+        raise InvalidCloud(f"point cloud has only {inside} usable points; a plane needs at least 3")
     raise InvalidCloud(
-        f"crop box x {box.x_m if box else None} y {box.y_m if box else None} z {box.z_m if box else None} m "
-        f"leaves {inside} of {finite} finite points; a plane needs at least 3"
+        f"crop box x {box.x_m} y {box.y_m} z {box.z_m} m leaves {inside} of {finite} finite points; "
+        "a plane needs at least 3"
     )
 
 
@@ -206,8 +207,8 @@ def warm_up(dtype: type[np.floating] = np.float32) -> None:
     """Load (or compile) every kernel for clouds of ``dtype``, so that the first real frame is not slowed.
 
     With ``cache=True`` the compiled code is read from ``__pycache__``
-    (a few hundred ms on first use in a process; the first compile takes
-    tens of seconds).  Call it once before timing or before the first frame.
+    (a few hundred ms on first use in a process; compiling them the first
+    time takes about 10 s for float32 and float64 together).  Call it once before timing or before the first frame.
     """
     rng = np.random.default_rng(0)
     grid = np.stack(np.meshgrid(np.linspace(-1, 1, 48), np.linspace(-1, 1, 48)), axis=-1).reshape(-1, 2)
