@@ -9,7 +9,7 @@ import pytest
 
 from vinerow.cli import main
 from vinerow.terramechanics.soils import get_soil
-from vinerow.terramechanics.wheel import WheelModel, wheel_forces
+from vinerow.terramechanics.wheel import WheelModel, equilibrium_slip, wheel_forces
 
 BASE = ["terra", "--radius", "0.13", "--width", "0.08", "--load", "147", "--slip", "0.2"]
 
@@ -28,6 +28,13 @@ def test_json_has_the_contract_keys_and_matches_the_library(capsys: pytest.Captu
     assert data["sinkage_m"] == pytest.approx(float(f.sinkage_m))
     assert data["drawbar_pull_N"] == pytest.approx(float(f.drawbar_pull_n))
     assert data["torque_Nm"] == pytest.approx(float(f.torque_nm))
+    s_eq, _ = equilibrium_slip(get_soil("sandy loam"), 0.13, 0.08, 147.0)
+    assert data["equilibrium_slip"] == pytest.approx(s_eq)
+
+
+def test_stuck_wheel_is_reported(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([*BASE, "--soil", "wet clayey soil"]) == 0
+    assert "stuck" in capsys.readouterr().out
 
 
 def test_soil_params_equal_the_table_soil(capsys: pytest.CaptureFixture[str]) -> None:

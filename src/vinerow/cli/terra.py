@@ -17,7 +17,9 @@ for the drawbar pull and the driving torque at the given slip (s = 1 - v/(r omeg
 s = r omega/v - 1 braking, in [-1, 1]).  Pick a table soil with --soil (Wong's Bekker
 parameters) or give your own with --soil-params n,kc,kphi,c,phi_deg,K in the units
 kc kN/m^(n+1), kphi kN/m^(n+2), c kPa, phi degrees, K metres.  --plot FILE draws drawbar pull,
-torque and sinkage against slip from 0 to 0.6 (PNG, PDF or SVG by extension)."""
+torque and sinkage against slip from 0 to 0.6 (PNG, PDF or SVG by extension).  The output also
+gives the equilibrium slip, where the drawbar pull is zero (steady driving on flat ground; 1.0
+means the wheel digs in and the robot is stuck)."""
 
 EPILOG = """\
 example:
@@ -75,7 +77,7 @@ def parse_soil_params(text: str, density_kg_m3: float = 1600.0) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     from vinerow.terramechanics.soils import get_soil
-    from vinerow.terramechanics.wheel import WheelModel, wheel_forces
+    from vinerow.terramechanics.wheel import WheelModel, equilibrium_slip, wheel_forces
 
     soil = get_soil(args.soil) if args.soil is not None else parse_soil_params(args.soil_params, args.density)
     model = WheelModel(c1=args.c1, c2=args.c2)
@@ -98,6 +100,9 @@ def run(args: argparse.Namespace) -> int:
         "torque_Nm": float(f.torque_nm),
         "lateral_force_N": float(f.lateral_force_n),
     }
+    s_eq, z_eq = equilibrium_slip(soil, args.radius, args.width, args.load, model=model)
+    result["equilibrium_slip"] = s_eq  # drawbar pull 0: steady driving on flat ground (1.0: stuck)
+    result["equilibrium_sinkage_m"] = z_eq
     if args.plot is not None:
         result["plot"] = str(plot_slip_curves(args.plot, soil, args.radius, args.width, args.load, model, args.slip))
     if args.json:
@@ -110,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  torque       {result['torque_Nm']:9.3f} N m")
         if args.slip_angle:
             print(f"  lateral      {result['lateral_force_N']:9.2f} N")
+        stuck = "  (stuck: the wheel digs in)" if s_eq >= 1.0 else ""
+        print(f"  equilibrium slip on flat ground (drawbar pull 0): {s_eq:.3f}{stuck}")
         if args.plot is not None:
             print(f"  plot         {result['plot']}")
     return 0
