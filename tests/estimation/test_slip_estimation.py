@@ -164,3 +164,34 @@ def test_bad_input_raises() -> None:
         SlipEstimatorConfig(ground_speed_std_mps=0.0)
     with pytest.raises(ConfigError):
         simulated_ground_velocity((0.0, 0.0), -1.0, np.random.default_rng(0))
+
+
+# --- against the simulator's truth --------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("soil_name", "mode", "steer_rad"),
+    [("sandy loam", "2wd", 0.0), ("dry sand", "4wd", 0.25), ("clayey soil", "2wd", 0.2)],
+)
+def test_slip_estimate_matches_the_simulator_truth(soil_name: str, mode: str, steer_rad: float) -> None:
+    """SimRobot on one soil (slip from equilibrium_slip per wheel), encoders + 10 Hz noisy GPS + gyro."""
+    from vinerow.records import DriveCommand, SteeringMode
+    from vinerow.sim.robot import SimRobot
+
+    soil = get_soil(soil_name)
+    robot = SimRobot(rng=np.random.default_rng(1))
+    est = SlipEstimator()
+    gps_rng = np.random.default_rng(7)
+    errors = []
+    drive = DriveCommand(SteeringMode(mode), 0.5, steer_rad)
+    for k in range(1000):  # 20 s at 50 Hz
+        st = robot.step(drive, 0.02, soil_at=lambda x, y: soil)
+        gps = simulated_ground_velocity((st.vx_mps, st.vy_mps), 0.05, gps_rng) if k % 5 == 0 else None
+        e = est.step(st.stamp_s, st.wheel_speeds_radps, gps, yaw_rate_radps=st.wz_radps,
+                     wheel_angle_rad=st.wheel_angles_rad)
+        if st.stamp_s > 8.0:
+            errors.append(e.slip - st.wheel_slip)
+            assert e.overall_slip == pytest.approx(float(np.mean(st.wheel_slip)), abs=0.1)
+    err = np.array(errors)
+    assert np.all(np.abs(err.mean(axis=0)) < 0.02)
+    assert np.all(np.sqrt(np.mean(err**2, axis=0)) < 0.04)
