@@ -28,7 +28,7 @@ import numpy as np
 _JIT: dict[str, Any] = {"cache": True, "nogil": True, "fastmath": {"contract", "nsz", "arcp"}, "error_model": "numpy"}
 
 MAX_HITS = 24
-HIT_FIELDS = 8  # t, kind (0 face, 1 post, 2 trunk), along_m, bottom, top, thick, cos_inc, face
+HIT_FIELDS = 8  # t, kind (0 face, 1 post, 2 trunk), along_m, bottom, top, thick, 1 / cos_inc, face
 KIND_FACE = 0.0
 KIND_POST = 1.0
 KIND_TRUNK = 2.0
@@ -96,7 +96,7 @@ def cast_2d(px: float, py: float, hx: float, hy: float, t_max: float, segs: np.n
         bottom = segs[j, 6] + u * (segs[j, 7] - segs[j, 6])
         top = segs[j, 8] + u * (segs[j, 9] - segs[j, 8])
         thick = segs[j, 10] + u * (segs[j, 11] - segs[j, 10])
-        n = _insert(hits, row, n, t, KIND_FACE, along, bottom, top, thick, cos_inc, segs[j, 14])
+        n = _insert(hits, row, n, t, KIND_FACE, along, bottom, top, thick, 1.0 / max(cos_inc, 0.25), segs[j, 14])
     for j in range(circles.shape[0]):
         cx = circles[j, 0] - px
         cy = circles[j, 1] - py
@@ -182,6 +182,10 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
     tw = texture.shape[2]
     mask = normal_tab.shape[0] - 1
     nan = np.float32(np.nan)
+    o_noise = offsets[0]
+    o_drop = offsets[1]
+    o_speckle = offsets[2]
+    o_value = offsets[3]
     if level:
         for u in nb.prange(w):
             bx = hbx[v0, u]
@@ -222,7 +226,7 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
                     d = texture[int(hitbuf[u, i, 7]), iv, iu]
                     if d >= hitbuf[u, i, 5]:
                         continue  # a hole through the whole canopy
-                    t_hit = t + d / max(hitbuf[u, i, 6], 0.25)
+                    t_hit = t + d * hitbuf[u, i, 6]  # 1 / cos(incidence), clamped at cos 0.25
                     cls = CLASS_CANOPY
                     break
                 if z < 0.0 or z > hitbuf[u, i, 4]:
@@ -241,15 +245,15 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
             p = v * w + u
             if ok:
                 zf = zc / max_z
-                if uniform_tab[(offsets[1] + p) & mask] < p_drop + far_drop * zf * zf:
+                if uniform_tab[(o_drop + p) & mask] < p_drop + far_drop * zf * zf:
                     ok = False
             if ok:
-                zc = zc + sigma_coef * zc * zc * normal_tab[(offsets[0] + p) & mask]
-                r2 = uniform_tab[(offsets[2] + p) & mask]
+                zc = zc + sigma_coef * zc * zc * normal_tab[(o_noise + p) & mask]
+                r2 = uniform_tab[(o_speckle + p) & mask]
                 if r2 < p_speckle:
-                    zc = min_z + (max_z - min_z) * uniform_tab[(offsets[3] + p) & mask]
+                    zc = min_z + (max_z - min_z) * uniform_tab[(o_value + p) & mask]
                 elif cls == CLASS_POST and r2 < p_speckle + p_float:
-                    shift = 8.0 + 16.0 * uniform_tab[(offsets[3] + p) & mask]
+                    shift = 8.0 + 16.0 * uniform_tab[(o_value + p) & mask]
                     zc = fb / (fb / zc + shift)
                 if zc < min_z:
                     ok = False
@@ -277,3 +281,40 @@ def cast_beams(px: float, py: float, height: float, angles_world: np.ndarray, t_
         n = cast_2d(px, py, math.cos(a), math.sin(a), t_max, segs, circles, hits, 0)
         t, _ = resolve(hits, 0, n, height, 0.0, texture, cell_inv, math.inf)
         out[b] = t
+
+
+@nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
+def first_contact(points: np.ndarray, circles: np.ndarray, quads: np.ndarray) -> tuple[int, int]:  # pragma: no cover
+    """First obstacle touched by any of the points: ``(kind, index)``; kind 0 none, 1 circle, 2 canopy quad.
+
+    ``quads`` rows: x0, y0, x1, y1, x2, y2, x3, y3 (a convex quadrilateral of
+    canopy between two face stations), then its bbox x_min, x_max, y_min, y_max.
+    """
+    for p in range(points.shape[0]):
+        x = points[p, 0]
+        y = points[p, 1]
+        for j in range(circles.shape[0]):
+            dx = x - circles[j, 0]
+            dy = y - circles[j, 1]
+            if dx * dx + dy * dy < circles[j, 2] * circles[j, 2]:
+                return 1, j
+        for q in range(quads.shape[0]):
+            if x < quads[q, 8] or x > quads[q, 9] or y < quads[q, 10] or y > quads[q, 11]:
+                continue
+            sign = 0.0
+            inside = True
+            for i in range(4):
+                ax = quads[q, 2 * i]
+                ay = quads[q, 2 * i + 1]
+                bx = quads[q, (2 * i + 2) % 8]
+                by = quads[q, (2 * i + 3) % 8]
+                cross = (bx - ax) * (y - ay) - (by - ay) * (x - ax)
+                if cross != 0.0:
+                    if sign == 0.0:
+                        sign = 1.0 if cross > 0 else -1.0
+                    elif (cross > 0) != (sign > 0):
+                        inside = False
+                        break
+            if inside:
+                return 2, q
+    return 0, -1

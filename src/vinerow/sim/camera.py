@@ -184,14 +184,15 @@ class DepthCamera:
         self.hlen = np.ascontiguousarray(hlen)
         self.hbx = np.ascontiguousarray(d_base[..., 0] / hlen)
         self.hby = np.ascontiguousarray(d_base[..., 1] / hlen)
-        self.slope = np.ascontiguousarray(d_base[..., 2] / hlen)
-        self.inv_hlen = np.ascontiguousarray(1.0 / hlen)
+        self.slope = np.ascontiguousarray(d_base[..., 2] / hlen, dtype=np.float32)
+        self.inv_hlen = np.ascontiguousarray(1.0 / hlen, dtype=np.float32)
         height = float(self.camera_to_base.translation[2])
         if height <= 0:
             raise ConfigError(f"camera must be above the ground (base_link z = 0), mount z = {height}")
         with np.errstate(divide="ignore"):
-            self.ground_t = np.ascontiguousarray(np.where(self.slope < 0, height / np.maximum(-self.slope, 1e-300),
-                                                          np.inf))
+            ground = np.where(self.slope < 0, height / np.maximum(-self.slope.astype(np.float64), 1e-300), np.inf)
+        # float32 per-pixel tables: half the memory traffic in the hot loop
+        self.ground_t = np.ascontiguousarray(ground, dtype=np.float32)
         self.level = bool(np.all(np.abs(self.hbx - self.hbx[:1]) < 1e-9) and np.all(np.abs(self.hby - self.hby[:1])
                                                                                    < 1e-9))
         axis = self.camera_to_base.apply_vector(np.array([0.0, 0.0, 1.0]))

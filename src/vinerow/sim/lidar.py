@@ -1,4 +1,4 @@
-"""A 2D laser scanner like the thesis's Gazebo hokuyo (Appendix A: 720 beams over 180 degrees).
+"""A 2D laser scanner like the thesis's Gazebo hokuyo (ch. 3.3.1: 180 degrees; issue 5: 720 beams).
 
 ``Lidar.scan(world, pose, rng)`` returns the ranges (m) of one scan in the
 order of a ROS ``LaserScan`` (from ``angle_min`` counter-clockwise), ``inf``
@@ -24,15 +24,21 @@ from vinerow.sim.world import World
 
 @dataclass(frozen=True)
 class LidarConfig:
-    """Defaults from the thesis's m2wr.gazebo hokuyo plugin (Appendix A)."""
+    """The thesis's Gazebo laser (``gazebo_ros_head_hokuyo_controller`` on ``/m2wr/laser/scan``, ch. 3.3.1, B.1).
 
-    beams: int = 720  # A: <samples>720</samples>
-    angle_min_rad: float = -math.pi / 2  # A: min_angle -1.570796
-    angle_max_rad: float = math.pi / 2  # A: max_angle 1.570796
-    range_min_m: float = 0.10  # A: <min>0.10</min>
-    range_max_m: float = 30.0  # A: <max>30.0</max>
-    noise_std_m: float = 0.01  # A: gaussian noise stddev 0.01
-    rate_hz: float = 40.0  # A: <update_rate>40</update_rate>
+    The thesis prints the robot's xacro (Appendix A) but not the ``m2wr.gazebo``
+    file with the sensor block; 180 degrees is in ch. 3.3.1, 720 beams in
+    issue 5; range limits, noise and rate are those of the public m2wr
+    tutorial model the thesis's robot is named after (assumed).
+    """
+
+    beams: int = 720  # issue 5: 720 beams over 180 degrees
+    angle_min_rad: float = -math.pi / 2  # ch. 3.3.1: "at an angle of 180 degrees"
+    angle_max_rad: float = math.pi / 2
+    range_min_m: float = 0.10  # assumed (m2wr tutorial)
+    range_max_m: float = 30.0  # assumed (m2wr tutorial)
+    noise_std_m: float = 0.01  # assumed (m2wr tutorial: gaussian stddev 0.01)
+    rate_hz: float = 20.0  # issue 5: the wall follower runs at 20 Hz
     x_m: float = 0.0  # laser position in base_link
     y_m: float = 0.0
     height_m: float = 0.8  # above ground: at canopy height (vinerow's choice; the thesis world has walls)

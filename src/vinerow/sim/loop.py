@@ -117,46 +117,36 @@ def footprint_points(pose: Pose2D, length_m: float, width_m: float, per_side: in
                             pose.y_m + sn * local[:, 0] + c * local[:, 1]])
 
 
+def _canopy_quads(world: World) -> tuple[FloatArray, np.ndarray]:
+    """Canopy between the two faces of each row, one convex quad per present segment, with bboxes; cached."""
+    cached = getattr(world, "_canopy_quads", None)
+    if cached is not None:
+        return cached  # type: ignore[no-any-return]
+    quads = []
+    rows = []
+    for r in range(len(world.spec.rows)):
+        left, right = world.face(r, "left"), world.face(r, "right")
+        i = np.nonzero(left.present)[0]
+        q = np.column_stack([left.xy[i], left.xy[i + 1], right.xy[i + 1], right.xy[i]])
+        xs, ys = q[:, 0::2], q[:, 1::2]
+        quads.append(np.column_stack([q, xs.min(axis=1), xs.max(axis=1), ys.min(axis=1), ys.max(axis=1)]))
+        rows.append(np.full(len(i), r))
+    table = (np.ascontiguousarray(np.concatenate(quads)), np.concatenate(rows))
+    world._canopy_quads = table  # type: ignore[attr-defined]
+    return table
+
+
 def collision_at(world: World, points: FloatArray) -> str | None:
     """What the footprint points touch: ``"post"``, ``"trunk"``, ``"canopy row<i>"`` or None."""
-    posts = world.posts
-    if len(posts):
-        d = np.hypot(points[:, None, 0] - posts[None, :, 0], points[:, None, 1] - posts[None, :, 1])
-        hit = d < posts[None, :, 2]
-        if hit.any():
-            j = int(np.nonzero(hit.any(axis=0))[0][0])
-            return "post" if posts[j, 2] >= world.spec.posts.radius_m - 1e-9 else "trunk"
-    for r in range(len(world.spec.rows)):
-        left = world.face(r, "left")
-        right = world.face(r, "right")
-        cl = world.centerlines[r]
-        # quick reject: distance to the centreline stations
-        d2 = (points[:, None, 0] - cl[None, :, 0]) ** 2 + (points[:, None, 1] - cl[None, :, 1]) ** 2
-        j = np.argmin(d2, axis=1)
-        near = d2[np.arange(len(points)), j] < (0.5 * float(left.thickness_m.max()) + 0.2) ** 2
-        for k in np.nonzero(near)[0]:
-            i = int(j[k])
-            seg = min(max(i - 1, 0), len(cl) - 2)
-            for s in (seg, min(seg + 1, len(cl) - 2)):
-                if not left.present[s]:
-                    continue
-                quad = np.array([left.xy[s], left.xy[s + 1], right.xy[s + 1], right.xy[s]])
-                if _in_convex(points[k], quad):
-                    return f"canopy row{r}"
+    from vinerow.sim._raycast import first_contact
+
+    quads, rows = _canopy_quads(world)
+    kind, j = first_contact(np.ascontiguousarray(points, dtype=np.float64), world.posts, quads)
+    if kind == 1:
+        return "post" if world.posts[j, 2] >= world.spec.posts.radius_m - 1e-9 else "trunk"
+    if kind == 2:
+        return f"canopy row{int(rows[j])}"
     return None
-
-
-def _in_convex(p: FloatArray, quad: FloatArray) -> bool:
-    sign = 0.0
-    for i in range(4):
-        a, b = quad[i], quad[(i + 1) % 4]
-        cross = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
-        if cross != 0.0:
-            if sign == 0.0:
-                sign = math.copysign(1.0, cross)
-            elif math.copysign(1.0, cross) != sign:
-                return False
-    return True
 
 
 @dataclass
