@@ -17,7 +17,7 @@ def test_table_has_the_soils_the_issue_names() -> None:
 
 
 def test_wong_values_and_si_conversion() -> None:
-    sand = get_soil("dry sand")  # Wong (2008) Table 2.3, LLL dry sand
+    sand = get_soil("dry sand")  # Wong (2008), ch. 2 terrain values, LLL dry sand
     assert (sand.n, sand.kc_kN_per_m_n1, sand.kphi_kN_per_m_n2, sand.c_kPa, sand.phi_deg) == (
         1.1,
         0.99,

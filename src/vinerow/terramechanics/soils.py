@@ -2,12 +2,12 @@
 
 The Bekker and Mohr-Coulomb parameters (n, k_c, k_phi, c, phi) are the ones
 tabulated by J. Y. Wong, *Theory of Ground Vehicles* (4th ed., Wiley 2008),
-Table 2.3 ("Values of terrain values"), which collects Bekker's Land
-Locomotion Laboratory (LLL) data and Wong's own measurements.  That table has
-no shear deformation modulus K and no density; the values of ``K_m`` and
-``density_kg_m3`` below are typical values for the soil type (Wong, ch. 2.4:
-about 1 cm for firm sand, 2-2.5 cm for loose sand and loam, 2.5-4 cm for
-snow) and are marked as assumed in each ``source``.
+chapter 2 (the table of terrain values collecting Bekker's Land Locomotion
+Laboratory (LLL) data and Wong's own measurements).  That table has no shear
+deformation modulus K and no density; the values of ``K_m`` and
+``density_kg_m3`` below are typical values for the soil type (about 1-2.5 cm
+for sands and loams, 0.6 cm for the firm clays, 3 cm for snow) chosen by
+vinerow, and are marked as assumed in each ``source``.
 
 Units are the conventional ones named in the field names; :meth:`Soil.kc_si`
 and friends convert to SI (N, m, Pa), which is what the model uses inside.
@@ -101,8 +101,8 @@ class Soil:
         return cls(name, n, kc_kN_per_m_n1, kphi_kN_per_m_n2, c_kPa, phi_deg, K_m, density_kg_m3, "custom parameters")
 
 
-_WONG = "Wong, Theory of Ground Vehicles, 4th ed. (2008), Table 2.3"
-_K_ASSUMED = "K and density assumed (typical for the soil type, Wong ch. 2.4)"
+_WONG = "Wong, Theory of Ground Vehicles, 4th ed. (2008), ch. 2 table of terrain values"
+_K_ASSUMED = "K and density assumed by vinerow (typical for the soil type)"
 
 _TABLE = (
     # name, n, kc kN/m^(n+1), kphi kN/m^(n+2), c kPa, phi deg, K m, density kg/m^3, origin of the data
