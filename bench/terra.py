@@ -145,18 +145,18 @@ def accuracy_study() -> None:
         for soil, width, load, slip, th1, want, at_zero in cases:
             n, kc, kphi, c, tanphi, inv_k, gamma, d1, d2 = _soil_constants(soil)
             q = 1.0 - slip if slip >= 0 else 1.0 / max(1.0 + slip, 1e-12)
-            fz, fx, tq, fy, fb, _ = _integrals(th1, RADIUS_M, n, kc / width + kphi, c, tanphi, inv_k, q, slip,
+            fz, fx, tq, fy, fb, _, my, mb = _integrals(th1, RADIUS_M, n, kc / width + kphi, c, tanphi, inv_k, q, slip,
                                                0.4, 0.15, 0.0, math.tan(0.1), gamma, d1, d2,
                                                *((nodes, weights) if slip >= 0 else (nodes_b, weights_b)))
             rb = RADIUS_M * width
-            got = (fz * rb, fx * rb, tq * RADIUS_M * rb, -(fy * rb + fb))
-            scales = (load, load, load * RADIUS_M, load)
+            got = (fz * rb, fx * rb, tq * RADIUS_M * rb, -(fy * rb + fb), -(my * RADIUS_M * rb + mb * RADIUS_M))
+            scales = (load, load, load * RADIUS_M, load, load * RADIUS_M)
             errs = [abs(g - w) / max(abs(w), sc) for g, w, sc in zip(got, want, scales, strict=True)]
             if slip >= 0:
                 worst_drive = max(worst_drive, *errs)
             if max(errs) > worst and slip < 0:
                 worst = max(errs)
-                what = ("F_N", "DP", "torque", "lateral")[errs.index(worst)]
+                what = ("F_N", "DP", "torque", "lateral", "M_S")[errs.index(worst)]
                 where = f"{soil.name}, b {width}, {load:.0f} N, s {slip:.2f}, theta1 {th1:.2f}, {what}"
             if at_zero:
                 worst_zero = max(worst_zero, errs[1])

@@ -80,6 +80,8 @@ def test_slip_angle_gives_a_lateral_force_opposing_it_and_bulldozing_adds() -> N
     assert float(plus.lateral_force_n) == pytest.approx(-float(minus.lateral_force_n))
     assert float(plus.lateral_force_n) < float(none.lateral_force_n) < 0
     assert float(wheel_forces(soil, R, B, W, 0.1).lateral_force_n) == 0.0
+    assert float(plus.steering_torque_nm) < 0 < float(minus.steering_torque_nm)
+    assert float(wheel_forces(soil, R, B, W, 0.1).steering_torque_nm) == 0.0
 
 
 def test_vectorised_over_wheels_matches_one_at_a_time() -> None:
@@ -121,6 +123,7 @@ def _compare(soil: Soil, radius: float, width: float, load: float, slip: float, 
         (float(fast.drawbar_pull_n), ref.drawbar_pull_n, force_scale),
         (float(fast.torque_nm), ref.torque_nm, force_scale * radius),
         (float(fast.lateral_force_n), ref.lateral_force_n, force_scale),
+        (float(fast.steering_torque_nm), ref.steering_torque_nm, force_scale * radius),
     ):
         assert abs(got - want) <= tol * max(abs(want), scale), (got, want)
 

@@ -99,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
         "drawbar_pull_N": float(f.drawbar_pull_n),
         "torque_Nm": float(f.torque_nm),
         "lateral_force_N": float(f.lateral_force_n),
+        "steering_torque_Nm": float(f.steering_torque_nm),
     }
     s_eq, z_eq = equilibrium_slip(soil, args.radius, args.width, args.load, model=model)
     result["equilibrium_slip"] = s_eq  # drawbar pull 0: steady driving on flat ground (1.0: stuck)
@@ -115,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  torque       {result['torque_Nm']:9.3f} N m")
         if args.slip_angle:
             print(f"  lateral      {result['lateral_force_N']:9.2f} N")
+            print(f"  steering     {result['steering_torque_Nm']:9.3f} N m")
         stuck = "  (stuck: the wheel digs in)" if s_eq >= 1.0 else ""
         print(f"  equilibrium slip on flat ground (drawbar pull 0): {s_eq:.3f}{stuck}")
         if args.plot is not None:

@@ -29,6 +29,7 @@ class ReferenceForces:
     lateral_force_n: float
     entry_angle_rad: float
     normal_force_n: float
+    steering_torque_nm: float
 
 
 def _quad(f: object, a: float, b: float, epsrel: float) -> float:
@@ -46,8 +47,8 @@ def reference_integrals(
     model: WheelModel = DEFAULT_MODEL,
     slip_angle_rad: float = 0.0,
     epsrel: float = 1e-10,
-) -> tuple[float, float, float, float]:
-    """(F_N, F_DP, M_D, lateral force) for a given entry angle theta_1, by adaptive quadrature."""
+) -> tuple[float, float, float, float, float]:
+    """(F_N, F_DP, M_D, lateral force, steering torque) for a given entry angle theta_1, by adaptive quadrature."""
     r, b = radius_m, width_m
     n = soil.n
     c = soil.c_kPa * 1e3
@@ -96,11 +97,14 @@ def reference_integrals(
     f_dp = r * b * integrate(lambda t: tau_x(t) * math.cos(t) - sigma(t) * math.sin(t))  # (2.11b)
     m_d = r * r * b * integrate(tau_x)  # (2.17)
     lateral = 0.0
+    m_s = 0.0
     if tan_beta != 0.0:
         lateral = r * b * integrate(tau_y)  # (2.11c)
+        m_s = r * r * b * integrate(lambda t: math.sin(t) * tau_y(t))  # (2.19), shear part
         if model.bulldozing:
             lateral += math.copysign(integrate(f_b), tan_beta)  # (2.12) without the r b factor
-    return f_n, f_dp, m_d, -lateral
+            m_s += math.copysign(r * integrate(lambda t: math.sin(t) * f_b(t)), tan_beta)  # lever r sin(theta)
+    return f_n, f_dp, m_d, -lateral, -m_s
 
 
 def reference_wheel(
@@ -132,7 +136,7 @@ def reference_wheel(
     if residual(hi) < 0:
         raise SoilError(f"soil {soil.name!r} cannot carry {load_n} N: sinkage would exceed the radius")
     theta1 = brentq(residual, 1e-9, hi, xtol=1e-15, rtol=1e-14, maxiter=200)
-    f_n, f_dp, m_d, lat = reference_integrals(
+    f_n, f_dp, m_d, lat, m_s = reference_integrals(
         soil, radius_m, width_m, theta1, slip, model=model, slip_angle_rad=slip_angle_rad, epsrel=epsrel
     )
-    return ReferenceForces(radius_m * (1 - math.cos(theta1)), f_dp, m_d, lat, theta1, f_n)
+    return ReferenceForces(radius_m * (1 - math.cos(theta1)), f_dp, m_d, lat, theta1, f_n, m_s)

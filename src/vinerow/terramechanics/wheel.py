@@ -8,8 +8,9 @@ Equations (thesis numbering):
 * Janosi-Hanamoto shear ``tau = (c + sigma tan phi)(1 - exp(-j/K))`` (2.8, 2.9)
   with the shear displacements ``j_x``, ``j_y`` of (2.10);
 * vertical force, drawbar pull, lateral force (2.11), the bulldozing
-  resistance (2.12-2.15) and the driving torque (2.17) by integration over the
-  contact angle ``theta in [theta_2, theta_1]``;
+  resistance (2.12-2.15), the driving torque (2.17) and the steering
+  resistance torque (2.19) by integration over the contact angle
+  ``theta in [theta_2, theta_1]``;
 * the entry angle ``theta_1`` (hence the sinkage ``z = r (1 - cos theta_1)``)
   found so that the vertical force equals the wheel load.
 
@@ -21,8 +22,9 @@ which is only the driving form.
 
 Thesis fixes (see docs/terramechanics.md): the bulldozing force (2.12) has no
 ``r b`` factor (it would not be a force), the soil weight in (2.13) is
-``rho g`` not ``rho``, and ``D_2`` in (2.14b) divides by ``cot phi`` (the
-thesis prints ``cot psi``).
+``rho g`` not ``rho``, ``D_2`` in (2.14b) divides by ``cot phi`` (the
+thesis prints ``cot psi``), and in (2.19) the bulldozing part has the lever
+``r`` only (``r^2 b f_B`` would not be a torque).
 
 Numerics: each region is integrated with fixed-order Gauss-Legendre after the
 substitution ``theta = theta_end -/+ Delta u^3`` that removes most of the
@@ -105,13 +107,16 @@ DEFAULT_MODEL = WheelModel()
 class WheelForces:
     """Steady-state wheel-soil forces, one entry per wheel (arrays of the broadcast input shape).
 
-    ``values`` holds the rows below in one ``(5, *shape)`` array (one
+    ``values`` holds the rows below in one ``(6, *shape)`` array (one
     allocation per call); the properties are views into it.
     ``drawbar_pull_n`` is along the wheel's heading (positive pushes the wheel
     forward), ``torque_nm`` is the driving torque the soil resists (positive
     when driving), ``lateral_force_n`` is the soil's lateral reaction
     including bulldozing, opposing the side slip (negative for a positive
-    ``slip_angle_rad``), ``entry_angle_rad`` is theta_1.
+    ``slip_angle_rad``), ``entry_angle_rad`` is theta_1, ``steering_torque_nm``
+    the soil's moment about the wheel's vertical axis from the lateral stresses
+    and bulldozing (2.19; the lateral force elements times their lever
+    ``r sin theta`` ahead of the axle), with the sign of ``lateral_force_n``.
     """
 
     values: FloatArray
@@ -139,6 +144,11 @@ class WheelForces:
     @property
     def entry_angle_rad(self) -> FloatArray:
         row: FloatArray = self.values[4]
+        return row
+
+    @property
+    def steering_torque_nm(self) -> FloatArray:
+        row: FloatArray = self.values[5]
         return row
 
 
@@ -170,9 +180,9 @@ def _integrals(
     d2: float,
     nodes: Any,
     weights: Any,
-) -> tuple[float, float, float, float, float, float]:
+) -> tuple[float, float, float, float, float, float, float, float]:
     """Unscaled integrals over the contact: (Fz/(rb), Fx/(rb), T/(r^2 b), Fy_shear/(rb), F_bulldozing,
-    dFz/dtheta_1 /(rb))."""
+    dFz/dtheta_1 /(rb), M_S,shear/(r^2 b), M_S,bulldozing/r)."""
     kappa = c1 + c2 * s
     thm = kappa * th1
     df = th1 - thm
@@ -185,6 +195,8 @@ def _integrals(
     tq = 0.0
     fy = 0.0
     fb = 0.0
+    my = 0.0  # int sin(theta) tau_y: steering torque of the shear (2.19)
+    mb = 0.0  # int sin(theta) f_B: steering torque of the bulldozing force
     lateral = tanb != 0.0
     for k in range(nodes.shape[0]):
         g = nodes[k]
@@ -234,11 +246,17 @@ def _integrals(
         if lateral:
             jyf = r * q * (th1 - tf) * tanb
             jyr = r * q * (th1 - tr) * tanb
-            fy += wf * tmax * _shear(jyf, inv_k) + wr * tmax * _shear(jyr, inv_k)
+            tyf = tmax * _shear(jyf, inv_k)
+            tyr = tmax * _shear(jyr, inv_k)
+            fy += wf * tyf + wr * tyr
+            my += wf * tyf * sf + wr * tyr * sr
             if h > 0.0:
                 pb = d1 * h * (c + 0.5 * d2 * gamma * h)
-                fb += wf * pb * (r - h * cf) + wr * pb * (r - h * cr)
-    return fz, fx, tq, fy, fb, dfz
+                fbf = pb * (r - h * cf)
+                fbr = pb * (r - h * cr)
+                fb += wf * fbf + wr * fbr
+                mb += wf * fbf * sf + wr * fbr * sr
+    return fz, fx, tq, fy, fb, dfz, my, mb
 
 
 @njit(cache=True, fastmath=False, nogil=True)  # type: ignore[misc]
@@ -281,10 +299,10 @@ def _solve_wheels(p: Any, loads: Any, slips: Any, tanbs: Any, guesses: Any, out:
         lo = 0.0
         hi = _MAX_ENTRY_RAD
         hi_checked = False
-        fx, tq, fy, fb = 0.0, 0.0, 0.0, 0.0
+        fx, tq, fy, fb, my, mb = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         ok = False
         for _it in range(80):
-            fz, fx, tq, fy, fb, dfz = _integrals(
+            fz, fx, tq, fy, fb, dfz, my, mb = _integrals(
                 x, r, n, csig, c, tanphi, inv_k, q, s, c1, c2, th2, tanb, gamma, d1, d2, nodes, weights
             )
             f = fz * rb
@@ -316,10 +334,13 @@ def _solve_wheels(p: Any, loads: Any, slips: Any, tanbs: Any, guesses: Any, out:
         out[1, i] = fx * rb
         out[2, i] = tq * r * rb
         lat = fy * rb
+        mst = my * r * rb
         if tanb != 0.0:
             lat += math.copysign(fb, tanb)
+            mst += math.copysign(mb * r, tanb)
         out[3, i] = -lat if lat != 0.0 else 0.0
         out[4, i] = x
+        out[5, i] = -mst if mst != 0.0 else 0.0
     return 0, 0
 
 
@@ -457,7 +478,7 @@ def wheel_forces(
     size = math.prod(shape)
     if size == 0:
         raise ConfigError("wheel_forces needs at least one wheel (empty load_n or slip)")
-    out = np.empty((5, size))
+    out = np.empty((6, size))
     status, index = _solve_wheels(
         _param_vector(soil, radius_m, width_m, model),
         loads if loads.ndim == 1 else loads.reshape(-1),
@@ -469,7 +490,7 @@ def wheel_forces(
     if status:
         _raise(status, index, soil, radius_m, width_m, loads, slips, guesses)
     if len(shape) != 1:
-        out = out.reshape((5, *shape))
+        out = out.reshape((6, *shape))
     return WheelForces(out)
 
 
