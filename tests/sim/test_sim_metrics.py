@@ -81,3 +81,16 @@ def test_row_side_coverage(world: World) -> None:
     none, _, _ = row_side_metrics([face], [True], 0.6, t, x, y, np.zeros_like(x), [None] * len(x),
                                   ["turn"] * len(x))
     assert none[0]["coverage"] == 0.0
+
+
+def test_filter_errors_find_the_lag() -> None:
+    from vinerow.sim.metrics import filter_errors
+
+    t = np.arange(0.0, 20.0, 1 / 30)
+    truth = 0.6 + 0.05 * np.sin(2 * np.pi * t / 5.0)
+    lagged = 0.6 + 0.05 * np.sin(2 * np.pi * (t - 0.5) / 5.0)
+    measured = truth + 0.01
+    out = filter_errors(t, measured, lagged, np.zeros_like(t), truth, np.zeros_like(t), np.ones_like(t, dtype=bool))
+    assert out["filter_lag_s"] == pytest.approx(0.5, abs=1 / 30 + 1e-9)
+    assert out["measured_distance_error_rms_m"] == pytest.approx(0.01)
+    assert out["filtered_distance_error_rms_m"] > 0.01

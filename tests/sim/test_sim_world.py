@@ -174,3 +174,13 @@ def test_faces_never_cross_and_keep_the_thickness(seed: int, thick: tuple[float,
     assert np.allclose(gap, left.thickness_m, rtol=1e-9, atol=1e-9)
     assert np.all(left.thickness_m >= lo - 1e-9)
     assert np.all(left.thickness_m <= lo + extra + 1e-9)
+
+
+def test_shipped_example_world_loads() -> None:
+    from importlib.resources import files
+
+    path = files("vinerow.sim.scenarios") / "example_world.json"
+    w = load_world(Path(str(path)))
+    assert len(w.faces) == 6
+    assert w.soil_at(15.0, 1.0) == "sandy loam"
+    assert not w.face(0, "left").present.all()  # the gap

@@ -72,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
             rows.append({k: res.metrics.get(k) for k in (
                 "scenario", "controller", "filter", "lateral_error_rms_m", "lateral_error_p95_m",
                 "lateral_error_max_m", "heading_error_rms_deg", "mode_changes", "collisions", "end_reason",
-                "sim_time_s", "wall_time_s", "distance_m")})
+                "sim_time_s", "wall_time_s", "distance_m", "measured_distance_error_rms_m",
+                "filtered_distance_error_rms_m", "filtered_heading_error_rms_deg", "filter_lag_s")})
     paths = write_compare(rows, args.out)
     if args.json:
         print_json({"rows": rows, "plot": str(paths["plot"])})

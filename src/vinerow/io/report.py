@@ -260,13 +260,13 @@ def write_run(result: SimResult, out_dir: Path) -> dict[str, Path]:
 
 COMPARE_COLUMNS = ("scenario", "controller", "filter", "lateral_error_rms_m", "lateral_error_p95_m",
                    "lateral_error_max_m", "heading_error_rms_deg", "mode_changes", "collisions", "end_reason",
-                   "sim_time_s")
+                   "sim_time_s", "measured_distance_error_rms_m", "filtered_distance_error_rms_m", "filter_lag_s")
 
 
 def compare_table(rows: Sequence[dict[str, Any]]) -> str:
     """The one text table of ``vinerow compare`` (errors in cm)."""
     head = f"{'scenario':<10} {'controller':<10} {'filter':<7} {'RMS cm':>7} {'p95 cm':>7} {'max cm':>7} " \
-           f"{'head deg':>8} {'modes':>5} {'coll':>4}  end"
+           f"{'head deg':>8} {'modes':>5} {'coll':>4} {'meas cm':>7} {'filt cm':>7} {'lag s':>5}  end"
     lines = [head, "-" * len(head)]
     for r in rows:
         def cm(key: str, r: dict[str, Any] = r) -> str:
@@ -274,9 +274,13 @@ def compare_table(rows: Sequence[dict[str, Any]]) -> str:
             return "n/a" if v is None or not math.isfinite(float(v)) else f"{100 * float(v):.2f}"
         hd = r.get("heading_error_rms_deg")
         hd_text = "n/a" if hd is None or not math.isfinite(float(hd)) else f"{float(hd):.2f}"
+        lag = r.get("filter_lag_s")
+        lag_text = "n/a" if lag is None or not math.isfinite(float(lag)) else f"{float(lag):.2f}"
         lines.append(f"{r['scenario']:<10} {r['controller']:<10} {r['filter']:<7} {cm('lateral_error_rms_m'):>7} "
                      f"{cm('lateral_error_p95_m'):>7} {cm('lateral_error_max_m'):>7} {hd_text:>8} "
-                     f"{r.get('mode_changes', 0):>5} {r.get('collisions', 0):>4}  {r.get('end_reason', '')}")
+                     f"{r.get('mode_changes', 0):>5} {r.get('collisions', 0):>4} "
+                     f"{cm('measured_distance_error_rms_m'):>7} {cm('filtered_distance_error_rms_m'):>7} "
+                     f"{lag_text:>5}  {r.get('end_reason', '')}")
     return "\n".join(lines)
 
 

@@ -32,6 +32,7 @@ from vinerow.sim.camera import CameraConfig, CropHint, DepthCamera
 from vinerow.sim.metrics import (
     count_changes,
     face_errors,
+    filter_errors,
     path_length_m,
     summarize_errors,
     time_per_label,
@@ -51,6 +52,7 @@ class LoopConfig:
     max_time_s: float = 400.0
     stopped_timeout_s: float = 4.0  # end the run after the robot has stood still this long under a stop command
     full_frames: bool = False  # render every pixel to full range (recording, ROS) instead of the crop's band
+    parallel_render: bool = False  # split the rendering over numba threads (pays only on idle cores)
     chassis_length_m: float = 1.01  # footprint: wheelbase + 2 wheel radii
     chassis_width_m: float = 0.66  # footprint: track + wheel width
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -206,7 +208,7 @@ def run_closed_loop(
     face = world.followed_face
     forward = follow.face == "left"
     crop = None if config.full_frames else CropHint()
-    camera = DepthCamera(config.camera, config.mount, crop=crop)
+    camera = DepthCamera(config.camera, config.mount, crop=crop, parallel=config.parallel_render)
     dt = 1.0 / config.physics_hz
     cam_hz = config.camera.rate_hz
     ctrl_hz = float(getattr(getattr(arbiter, "config", None), "rate_hz", 10.0))
@@ -298,7 +300,7 @@ def run_closed_loop(
             break
         moving = abs(float(getattr(state, "vx_mps", 0.0))) + abs(float(getattr(state, "vy_mps", 0.0))) + abs(
             float(getattr(state, "wz_radps", 0.0))) > 1e-4
-        if last_decision == "stop" and not moving and not mission:
+        if last_decision == "stop" and not moving:
             still_since = t if still_since is None else still_since
             if t - still_since >= config.stopped_timeout_s:
                 end_reason = "stopped"
@@ -350,6 +352,8 @@ def _result(world: World, rec: _Recorder, collisions: list[dict[str, Any]], end_
         inside = np.zeros(0, dtype=bool)
     t = np.array(rec.t)
     summary = summarize_errors(lat[inside], head[inside])
+    filt = filter_errors(t, np.array(rec.md), np.array(rec.fd), np.array(rec.fh), follow.distance_m + lat,
+                         np.degrees(head), inside)
     metrics: dict[str, Any] = {
         "sim_time_s": round(sim_time, 3),
         "wall_time_s": round(wall_time, 3),
@@ -358,6 +362,7 @@ def _result(world: World, rec: _Recorder, collisions: list[dict[str, Any]], end_
         "mode_changes": count_changes(rec.mode),
         "collisions": len(collisions),
         "distance_m": round(path_length_m(x, y), 3),
+        **filt,
         "frames": len(t),
         "frames_without_plane": int(np.sum(~np.isfinite(np.array(rec.md)))) if len(t) else 0,
         "end_reason": end_reason,

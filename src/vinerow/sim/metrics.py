@@ -95,6 +95,42 @@ def summarize_errors(lateral_m: FloatArray, heading_rad: FloatArray) -> dict[str
     }
 
 
+def filter_errors(t_s: FloatArray, measured_m: FloatArray, filtered_m: FloatArray, filtered_deg: FloatArray,
+                  true_m: FloatArray, true_deg: FloatArray, mask: np.ndarray, max_lag_s: float = 2.0) -> dict[str, float]:
+    """How well the measurement and the filter track the true distance and angle to the followed face.
+
+    ``filter_lag_s`` is the delay ``tau`` in [0, max_lag_s] that minimises
+    the RMS of ``filtered(t) - true(t - tau)`` (0 for a filter without lag).
+    """
+    out = {"measured_distance_error_rms_m": math.nan, "filtered_distance_error_rms_m": math.nan,
+           "filtered_heading_error_rms_deg": math.nan, "filter_lag_s": math.nan}
+    m = np.asarray(mask, dtype=bool)
+    if not m.any():
+        return out
+    good_m = m & np.isfinite(measured_m)
+    good_f = m & np.isfinite(filtered_m)
+    if good_m.any():
+        out["measured_distance_error_rms_m"] = _rms(measured_m[good_m] - true_m[good_m])
+    if good_f.any():
+        out["filtered_distance_error_rms_m"] = _rms(filtered_m[good_f] - true_m[good_f])
+        gh = good_f & np.isfinite(filtered_deg)
+        out["filtered_heading_error_rms_deg"] = _rms(filtered_deg[gh] - true_deg[gh])
+        if len(t_s) > 2:
+            dt = float(np.median(np.diff(t_s)))
+            best, best_lag = math.inf, 0.0
+            for k in range(int(max_lag_s / dt) + 1):
+                a = filtered_m[k:]
+                b = true_m[: len(true_m) - k]
+                g = good_f[k:] & m[: len(m) - k]
+                if g.sum() < 10:
+                    break
+                e = _rms(a[g] - b[g])
+                if e < best:
+                    best, best_lag = e, k * dt
+            out["filter_lag_s"] = round(best_lag, 3)
+    return out
+
+
 def count_changes(labels: Sequence[str]) -> int:
     return sum(1 for a, b in itertools.pairwise(labels) if a != b)
 
