@@ -96,7 +96,8 @@ def summarize_errors(lateral_m: FloatArray, heading_rad: FloatArray) -> dict[str
 
 
 def filter_errors(t_s: FloatArray, measured_m: FloatArray, filtered_m: FloatArray, filtered_deg: FloatArray,
-                  true_m: FloatArray, true_deg: FloatArray, mask: np.ndarray, max_lag_s: float = 2.0) -> dict[str, float]:
+                  true_m: FloatArray, true_deg: FloatArray, mask: np.ndarray,
+                  max_lag_s: float = 2.0) -> dict[str, float]:
     """How well the measurement and the filter track the true distance and angle to the followed face.
 
     ``filter_lag_s`` is the delay ``tau`` in [0, max_lag_s] that minimises
