@@ -284,12 +284,14 @@ def moments_pass(flat, bounds, coef, acc):  # type: ignore[no-untyped-def]  # pr
     ``flat`` is the cloud as ``3N`` values (x0 y0 z0 x1 ...), ``coef`` (same
     dtype) holds the plane ``a, b, c, d``, the threshold, and a point
     ``cx, cy, cz`` the moments are taken about (numerical conditioning).
-    Fills ``acc`` (float64, 11) with ``count, Σx, Σy, Σz, Σxx, Σxy, Σxz,
-    Σyy, Σyz, Σzz, Σr²`` of the inliers (coordinates relative to the centre,
-    ``r`` the signed distance) and returns the number of points inside the
-    box.  Distances are computed in the cloud's own precision, sums in
-    float64.  The loop is branch-free (selects, int32 counters) so that LLVM
-    vectorises it (measured: 0.39 ms instead of 0.98 ms with an ``if``).
+    Fills ``acc[0:10]`` (float64) with ``count, Σx, Σy, Σz, Σxx, Σxy, Σxz,
+    Σyy, Σyz, Σzz`` of the inliers (coordinates relative to the centre) and
+    returns the count.  Distances are computed in the cloud's own precision,
+    sums in float64.  The loop is branch-free (selects, int32 counters) so
+    that LLVM vectorises it (measured: 0.39 ms instead of 0.98 ms with an
+    ``if``); counting the points inside the box and ``Σr²`` here as well cost
+    another 0.04 ms, so :func:`count_pass` does that and ``Σr²`` of this
+    plane comes from the moments (:func:`sum_r2`).
     """
     a = coef[0]
     b = coef[1]
@@ -300,9 +302,8 @@ def moments_pass(flat, bounds, coef, acc):  # type: ignore[no-untyped-def]  # pr
     cy = coef[6]
     cz = coef[7]
     x0, x1, y0, y1, z0, z1 = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5]
-    inside = np.int32(0)
     cnt = np.int32(0)
-    sx = sy = sz = sxx = sxy = sxz = syy = syz = szz = sr2 = 0.0
+    sx = sy = sz = sxx = sxy = sxz = syy = syz = szz = 0.0
     for i in range(flat.shape[0] // 3):
         x = flat[3 * i]
         y = flat[3 * i + 1]
@@ -310,12 +311,10 @@ def moments_pass(flat, bounds, coef, acc):  # type: ignore[no-untyped-def]  # pr
         ok = (x > x0) & (x < x1) & (y > y0) & (y < y1) & (z > z0) & (z < z1)
         r = a * x + b * y + c * z + d
         m = ok & (abs(r) < t)
-        inside += np.int32(ok)
         cnt += np.int32(m)
         px = np.float64(x - cx) if m else 0.0
         py = np.float64(y - cy) if m else 0.0
         pz = np.float64(z - cz) if m else 0.0
-        rr = np.float64(r) if m else 0.0
         sx += px
         sy += py
         sz += pz
@@ -325,7 +324,6 @@ def moments_pass(flat, bounds, coef, acc):  # type: ignore[no-untyped-def]  # pr
         syy += py * py
         syz += py * pz
         szz += pz * pz
-        sr2 += rr * rr
     acc[0] = cnt
     acc[1] = sx
     acc[2] = sy
@@ -336,32 +334,62 @@ def moments_pass(flat, bounds, coef, acc):  # type: ignore[no-untyped-def]  # pr
     acc[7] = syy
     acc[8] = syz
     acc[9] = szz
-    acc[10] = sr2
-    return inside
+    return cnt
 
 
 @_jit
-def count_pass(flat, bounds, coef):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Inlier count and ``Σr²`` of the inliers of a plane (``coef`` as in :func:`moments_pass`)."""
+def count_pass(flat, bounds, coef, bx, by, bz):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Inlier count, points inside the box, and ``Σr²`` of the inliers of a plane (``coef`` as in moments_pass).
+
+    ``bx, by, bz`` say which axes the box limits; an unlimited axis is only
+    tested for being finite (``|v| < inf``), one comparison instead of two,
+    which is what makes the default box (x free) and "no crop" cheaper
+    (0.22 and 0.21 ms instead of 0.24 ms).  The flags are loop-invariant:
+    LLVM unswitches the loop.
+    """
     a = coef[0]
     b = coef[1]
     c = coef[2]
     d = coef[3]
     t = coef[4]
+    inf = coef[4] * np.inf
     x0, x1, y0, y1, z0, z1 = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5]
     cnt = np.int32(0)
+    inside = np.int32(0)
     sr2 = 0.0
     for i in range(flat.shape[0] // 3):
         x = flat[3 * i]
         y = flat[3 * i + 1]
         z = flat[3 * i + 2]
-        ok = (x > x0) & (x < x1) & (y > y0) & (y < y1) & (z > z0) & (z < z1)
+        okx = ((x > x0) & (x < x1)) if bx else (abs(x) < inf)
+        oky = ((y > y0) & (y < y1)) if by else (abs(y) < inf)
+        okz = ((z > z0) & (z < z1)) if bz else (abs(z) < inf)
+        ok = okx & oky & okz
         r = a * x + b * y + c * z + d
         m = ok & (abs(r) < t)
         cnt += np.int32(m)
+        inside += np.int32(ok)
         rr = np.float64(r) if m else 0.0
         sr2 += rr * rr
-    return cnt, sr2
+    return cnt, inside, sr2
+
+
+@_jit
+def sum_r2(acc, center, p):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """``Σ (n . x + d)²`` over the points summarised by ``acc``, for the plane ``p = (n, d)``.
+
+    With ``q = x - c`` and ``e = n . c + d``: ``Σ (n . q + e)² = nᵀ S₂ n + 2 e n . S₁ + e² N``.
+    """
+    nx = p[0]
+    ny = p[1]
+    nz = p[2]
+    e = nx * center[0] + ny * center[1] + nz * center[2] + p[3]
+    quad = (
+        nx * nx * acc[4] + ny * ny * acc[7] + nz * nz * acc[9]
+        + 2.0 * (nx * ny * acc[5] + nx * nz * acc[6] + ny * nz * acc[8])
+    )  # fmt: skip
+    lin = nx * acc[1] + ny * acc[2] + nz * acc[3]
+    return max(quad + 2.0 * e * lin + e * e * acc[0], 0.0)
 
 
 @_jit
@@ -438,7 +466,8 @@ def refine_and_count(flat, bounds, xs, ys, zs, m, hyp, threshold, center, ref, c
 
     ``result`` (float64, 8) gets ``a, b, c, d, inliers, Σr² of the inliers,
     points inside the box, q`` (``q`` of :func:`plane_from_moments` for the
-    full-cloud inliers of the first full pass; near 0 means collinear).
+    full-cloud inliers of the first full pass, or for the sample inliers
+    without ``refine``; near 0 or negative means collinear or coincident).
     """
     cur = hyp.copy()
     cand = np.empty(4)
@@ -465,20 +494,31 @@ def refine_and_count(flat, bounds, xs, ys, zs, m, hyp, threshold, center, ref, c
     coef[4] = threshold
     for i in range(3):
         coef[5 + i] = center[i]
-    acc_a = np.zeros(11)
-    inside = moments_pass(flat, bounds, coef, acc_a)
+    bx = bounds[0] > -np.inf or bounds[1] < np.inf
+    by = bounds[2] > -np.inf or bounds[3] < np.inf
+    bz = bounds[4] > -np.inf or bounds[5] < np.inf
     best = cur.copy()
-    count = acc_a[0]
-    sr2 = acc_a[10]
-    q = plane_from_moments(acc_a, center, cur, cand)
-    if refine and q >= 0.0 and _angle_ok(cand, ref, cos_min):
-        for i in range(4):
-            coef[i] = cand[i]
-        count_b, sr2_b = count_pass(flat, bounds, coef)
-        if count_b >= count:
-            best[:] = cand
-            count = count_b
-            sr2 = sr2_b
+    q = 1.0
+    if refine:
+        acc_a = np.zeros(11)
+        count = moments_pass(flat, bounds, coef, acc_a)
+        sr2 = sum_r2(acc_a, center, cur)
+        q = plane_from_moments(acc_a, center, cur, cand)
+        inside = -1
+        if q >= 0.0 and _angle_ok(cand, ref, cos_min):
+            for i in range(4):
+                coef[i] = cand[i]
+            count_b, inside, sr2_b = count_pass(flat, bounds, coef, bx, by, bz)
+            if count_b >= count:
+                best[:] = cand
+                count = count_b
+                sr2 = sr2_b
+        if inside < 0:  # the refit was not usable: count the box with the RANSAC plane
+            count, inside, sr2 = count_pass(flat, bounds, coef, bx, by, bz)
+    else:  # one pass; the degeneracy test uses the sample inliers of the RANSAC plane
+        moments_columns(xs, ys, zs, m, cur, threshold, center, acc)
+        q = plane_from_moments(acc, center, cur, cand)
+        count, inside, sr2 = count_pass(flat, bounds, coef, bx, by, bz)
     for i in range(4):
         result[i] = best[i]
     result[4] = count
