@@ -271,13 +271,14 @@ def test_identical_points() -> None:
         fit_plane(pts)
 
 
+@pytest.mark.parametrize("refine", [True, False])
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 @pytest.mark.parametrize("n", [3, 50, 20_000])
-def test_collinear_points(dtype: type, n: int) -> None:
+def test_collinear_points(dtype: type, n: int, refine: bool) -> None:
     t = np.linspace(0.0, 1.0, n)
     pts = np.column_stack([0.3 * t - 0.1, -0.2 * t, 0.3 + 0.5 * t]).astype(dtype)
     with pytest.raises(PlaneNotFound, match="collinear or coincident"):
-        fit_plane(pts)
+        fit_plane(pts, PlaneConfig(refine=refine))
 
 
 def test_crop_box_that_leaves_nothing() -> None:
