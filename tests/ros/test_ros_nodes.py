@@ -454,3 +454,47 @@ def test_ros_up_starts_the_pipeline_and_stops_it(ros_node: Any, roscore: str, st
         return False
 
     wait_until(lambda: all(gone(n) for n in wanted), 15, "the nodes to stop")
+
+
+def test_software_in_the_loop_sim_drives_the_real_nodes(ros_node: Any, roscore: str, start_node: Any) -> None:
+    """vinerow ros sim + plane, motion, joy, odom: the simulated robot follows the row on /robo_explorer/cmd_vel."""
+    rospy = ros_node
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+
+    start_robot_state_publisher(start_node)
+    truth = Collector(rospy, "/sim/ground_truth", Odometry)
+    odom = Collector(rospy, "/robo_explorer/odom", Odometry)
+    status = Collector(rospy, "/control_joy/status", String)
+    decisions = Collector(rospy, "/motion_control/decision", String)
+    robot_cmd = Collector(rospy, "/robo_explorer/cmd_vel", Twist)
+    for node in ("plane", "motion", "joy", "odom"):
+        start_node(node)
+    wait_until(lambda: "/control_joy" in subscribers(roscore, "/joy"), 40, "the control joy node")
+    sim = start_node("sim", "_laser:=false")
+    wait_until(lambda: len(truth.take()) > 0, 30, "the simulator")
+    start = truth.take()[-1].pose.pose.position
+    wait_until(lambda: bool(status.take()) and json.loads(status.take()[-1].data)["auto"], 20,
+               "the scripted pad to arm the robot and switch auto mode on")
+    def moved() -> float:
+        end = truth.take()[-1].pose.pose.position
+        return math.hypot(end.x - start.x, end.y - start.y)
+
+    def diagnostics() -> str:
+        last = decisions.take()[-1].data if decisions.take() else "no decision"
+        return f"moved {moved():.2f} m; joy {status.take()[-1].data}; motion {last}"
+
+    # goStraight starts at once; a goCloser/goFurther or a rotation first changes the steering mode
+    # (B.5 securetime 5 s, then the simulated wheels turn for 5 s), so allow for one mode change
+    try:
+        wait_until(lambda: moved() > 0.3, 25, "the simulated robot to drive 0.3 m")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}: {diagnostics()}") from None
+    assert alive(sim)
+    moved_m = moved()
+    # the odometry node integrated the simulated encoders: same distance within 10 %
+    o0 = odom.take()[0].pose.pose.position
+    o1 = odom.take()[-1].pose.pose.position
+    assert math.hypot(o1.x - o0.x, o1.y - o0.y) == pytest.approx(moved_m, rel=0.15, abs=0.05), diagnostics()
+    for c in (truth, odom, status, decisions, robot_cmd):
+        c.close()

@@ -16,16 +16,17 @@ parameters with _name:=value):
   joy       control joy: /joy + cmd_vel -> /robo_explorer/cmd_vel, io_status, state (+ rosbag record)
   gamepad   evdev gamepad -> /joy (sensor_msgs/Joy)
   odom      odometry: /robo_explorer/enc + state -> /robo_explorer/odom and tf odom -> base_link
+  sim       the simulator as the robot: camera, laser, encoders, scripted joystick out; cmd_vel, io in
   urdf      print the robot's URDF (from RobotGeometry and CameraMount)
   up        start robot_state_publisher with the URDF and the nodes above (Ctrl-C stops them all)
 
 Needs a running roscore (ROS_MASTER_URI) and Debian's ROS 1 packages (scripts/install.sh --ros)."""
 
-NODES = ("plane", "motion", "joy", "gamepad", "odom")
+NODES = ("plane", "motion", "joy", "gamepad", "odom", "sim")
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("ros", help="run the ROS 1 nodes (plane, motion, joy, gamepad, odom, up, urdf)",
+    p = subparsers.add_parser("ros", help="run the ROS 1 nodes (plane, motion, joy, gamepad, odom, sim, up, urdf)",
                               description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("node", choices=(*NODES, "urdf", "up"), help="what to run")
     p.add_argument("ros_args", nargs=argparse.REMAINDER,

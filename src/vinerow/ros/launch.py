@@ -24,7 +24,7 @@ from vinerow.errors import ConfigError, RosUnavailable
 from vinerow.ros.urdf import robot_urdf
 
 DEFAULT_NODES = ("plane", "motion", "joy", "odom")
-KNOWN_NODES = ("plane", "motion", "joy", "gamepad", "odom")
+KNOWN_NODES = ("plane", "motion", "joy", "gamepad", "odom", "sim")
 ROBOT_STATE_PUBLISHER = "/usr/lib/robot_state_publisher/robot_state_publisher"
 
 
