@@ -6,6 +6,13 @@ Targets (issue 6): median <= 10 us warm-started from the previous step (as a
 simulator does: the previous sinkage passed as ``sinkage_guess_m`` while the
 slip and loads drift), <= 15 us cold, and >= 5000x faster than the
 straightforward scipy quad + brentq implementation measured in the same run.
+
+The fast path is timed in short batches (20 calls, about 0.1 ms) and the
+median over 1001 batches is reported, so that time slices given to other
+processes on the shared cores fall into a minority of batches.  One
+reference evaluation takes tens of milliseconds and cannot dodge them: its
+median and its fastest run are both printed; on a loaded machine the ratio
+is inflated, so record it at low load (``uptime``).
 """
 
 from __future__ import annotations
@@ -39,8 +46,10 @@ def per_call_us(fn: object, calls: int, repeats: int) -> list[float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=41, help="timed batches per case (median reported)")
-    parser.add_argument("--calls", type=int, default=500, help="calls per batch")
+    parser.add_argument("--repeats", type=int, default=1001, help="timed batches per case (median reported)")
+    parser.add_argument("--calls", type=int, default=20,
+                        help="calls per batch; short batches (~0.1 ms) keep the scheduler's time slices of "
+                             "other processes on the shared cores out of most batches")
     parser.add_argument("--ref-repeats", type=int, default=7, help="reference evaluations of the four wheels")
     parser.add_argument("--soil", default="sandy loam")
     parser.add_argument("--accuracy", action="store_true",
@@ -84,7 +93,9 @@ def main() -> None:
         cold_runs += per_call_us(cold, args.calls, 1)
     warm_us = statistics.median(warm_runs)
     cold_us = statistics.median(cold_runs)
-    ref_us = statistics.median(per_call_us(reference, 1, args.ref_repeats))
+    ref_runs = per_call_us(reference, 1, args.ref_repeats)
+    ref_us = statistics.median(ref_runs)
+    ref_min_us = min(ref_runs)  # the least disturbed run: the conservative peer time
 
     # the two implementations agree on this case
     fast = wheel_forces(soil, RADIUS_M, WIDTH_M, LOADS_N, 0.2)
@@ -98,8 +109,10 @@ def main() -> None:
     print(f"{'case':44s} {'median per call':>16s} {'target':>10s}")
     print(f"{'wheel_forces, warm start (previous sinkage)':44s} {warm_us:13.2f} us {'<= 10 us':>10s}")
     print(f"{'wheel_forces, cold start':44s} {cold_us:13.2f} us {'<= 15 us':>10s}")
-    print(f"{'reference: scipy quad + brentq, 4 wheels':44s} {ref_us:13.0f} us {'':>10s}")
-    print(f"speed-up vs reference: cold {ref_us / cold_us:,.0f}x, warm {ref_us / warm_us:,.0f}x (target >= 5000x)")
+    print(f"{'reference: scipy quad + brentq, 4 wheels':44s} {ref_us:13.0f} us   (fastest run {ref_min_us:.0f} us)")
+    print(f"speed-up vs reference median: cold {ref_us / cold_us:,.0f}x, warm {ref_us / warm_us:,.0f}x; "
+          f"vs its fastest run: cold {ref_min_us / cold_us:,.0f}x, warm {ref_min_us / warm_us:,.0f}x "
+          "(target >= 5000x)")
     print(f"|drawbar pull fast - reference| / load = {dp_err:.1e}")
 
 
