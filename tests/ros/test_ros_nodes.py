@@ -498,3 +498,31 @@ def test_software_in_the_loop_sim_drives_the_real_nodes(ros_node: Any, roscore: 
     assert math.hypot(o1.x - o0.x, o1.y - o0.y) == pytest.approx(moved_m, rel=0.15, abs=0.05), diagnostics()
     for c in (truth, odom, status, decisions, robot_cmd):
         c.close()
+
+
+def test_vinerow_sim_ros_publishes_the_robot_topics_and_ends(ros_node: Any, roscore: str, start_node: Any) -> None:
+    import sys
+
+    from sensor_msgs.msg import LaserScan
+
+    rospy = ros_node
+    clouds = Collector(rospy, "/LatCam/depth/color/points", PointCloud2)
+    scans = Collector(rospy, "/m2wr/laser/scan", LaserScan)
+    enc = Collector(rospy, "/robo_explorer/enc", String)
+    proc = start_node(cmd=[sys.executable, "-m", "vinerow", "sim", "--ros", "--max-time", "3"])
+    wait_until(lambda: proc.poll() is not None, 40, "vinerow sim --ros --max-time 3 to end")
+    assert proc.returncode == 0
+    from vinerow.io.pointcloud import decode_pointcloud2
+    from vinerow.ros.messages import parse_enc_string
+
+    assert len(clouds.take()) > 10
+    pts = decode_pointcloud2(clouds.take()[-1])
+    assert pts.shape == (480, 640, 3)
+    assert np.isfinite(pts[..., 2]).mean() > 0.5
+    assert len(scans.take()) > 5
+    assert len(scans.take()[-1].ranges) == 720
+    stamps = [parse_enc_string(m.data)[0] for m in enc.take()]
+    assert len(stamps) > 10
+    assert stamps == sorted(stamps)
+    for c in (clouds, scans, enc):
+        c.close()

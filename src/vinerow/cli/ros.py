@@ -50,3 +50,18 @@ def run(args: argparse.Namespace) -> int:
     module = importlib.import_module(f"vinerow.ros.{args.node}_node")
     rc: int = module.main(args.ros_args)
     return rc
+
+
+def run_sim_bridge(args: argparse.Namespace) -> int:
+    """``vinerow sim --ros``: the simulator bridge with the scenario, seed, world and time of ``vinerow sim``."""
+    from vinerow.ros._node import import_rospy
+
+    import_rospy()
+    from vinerow.ros.sim_node import main as sim_main
+
+    ros_args = [f"_scenario:={args.scenario}", f"_seed:={args.seed}"]
+    if getattr(args, "world", None) is not None:
+        ros_args.append(f"_world:={args.world}")
+    if getattr(args, "max_time", None) is not None:
+        ros_args.append(f"_max_time:={float(args.max_time)}")
+    return sim_main(ros_args)

@@ -62,10 +62,17 @@ def register(subparsers: Any) -> None:
     p.add_argument("--full-frames", action="store_true",
                    help="render every pixel to full range (slower; default renders what the crop box can use)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--ros", action="store_true",
+                   help="software in the loop: be the robot on the ROS 1 topics (camera, laser, encoders, joystick "
+                        "out; /robo_explorer/cmd_vel in) for the real nodes (vinerow ros up); needs a roscore")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.ros:  # docs/ros.md: the simulator bridge lives in vinerow.ros
+        from vinerow.cli.ros import run_sim_bridge
+
+        return run_sim_bridge(args)
     from vinerow.io.report import write_run
     from vinerow.sim.metrics import metrics_table
     from vinerow.sim.scenarios import get_scenario, run_scenario
