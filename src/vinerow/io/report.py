@@ -295,25 +295,34 @@ def write_compare(rows: Sequence[dict[str, Any]], out_dir: Path) -> dict[str, Pa
     paths["json"].write_text(json.dumps(_jsonable(list(rows)), indent=1))
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     runs = list(dict.fromkeys(f"{r['controller']}/{r['filter']}" for r in rows))
-    fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(scenarios) * max(1, len(runs)) / 2), 4))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(max(10, 2.2 * len(scenarios) * max(1, len(runs)) / 2), 4))
     width = 0.8 / max(1, len(runs))
     x = np.arange(len(scenarios))
+
+    def values(by: dict[str, dict[str, Any]], key: str) -> list[float]:
+        out = []
+        for sc in scenarios:
+            v = by.get(sc, {}).get(key)
+            out.append(100 * float(v) if v is not None and math.isfinite(float(v)) else np.nan)
+        return out
+
     for k, run in enumerate(runs):
         by = {r["scenario"]: r for r in rows if f"{r['controller']}/{r['filter']}" == run}
-        rms = [100 * float(by[s]["lateral_error_rms_m"]) if s in by and by[s]["lateral_error_rms_m"] is not None
-               else np.nan for s in scenarios]
-        p95 = [100 * float(by[s]["lateral_error_p95_m"]) if s in by and by[s]["lateral_error_p95_m"] is not None
-               else np.nan for s in scenarios]
-        mx = [100 * float(by[s]["lateral_error_max_m"]) if s in by and by[s]["lateral_error_max_m"] is not None
-              else np.nan for s in scenarios]
         pos = x - 0.4 + width * (k + 0.5)
-        ax.bar(pos, rms, width * 0.9, label=f"{run} RMS")
-        ax.plot(pos, p95, "v", color="k", ms=5, label="p95" if k == 0 else None)
-        ax.plot(pos, mx, "_", color="r", ms=12, mew=2, label="max" if k == 0 else None)
+        ax.bar(pos, values(by, "lateral_error_rms_m"), width * 0.9, label=f"{run} RMS")
+        ax.plot(pos, values(by, "lateral_error_p95_m"), "v", color="k", ms=5, label="p95" if k == 0 else None)
+        ax.plot(pos, values(by, "lateral_error_max_m"), "_", color="r", ms=12, mew=2, label="max" if k == 0 else None)
+        ax2.bar(pos, values(by, "filtered_distance_error_rms_m"), width * 0.9, label=f"{run} filtered")
+        ax2.plot(pos, values(by, "measured_distance_error_rms_m"), "o", color="k", ms=4,
+                 label="measured (one frame)" if k == 0 else None)
     ax.set_xticks(x, labels=scenarios)
     ax.set_ylabel("lateral error (cm)")
-    ax.set_title("Lateral error to the canopy face by scenario and controller")
+    ax.set_title("Lateral error to the canopy face (ground truth)")
     ax.legend(fontsize=7)
+    ax2.set_xticks(x, labels=scenarios)
+    ax2.set_ylabel("distance error RMS (cm)")
+    ax2.set_title("Filtered and measured distance vs the true distance")
+    ax2.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(paths["plot"], dpi=110)
     plt.close(fig)

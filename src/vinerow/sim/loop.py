@@ -273,7 +273,8 @@ def run_closed_loop(
         t0 = clock()
         if n * ctrl_hz >= ctrl_k * config.physics_hz - 1e-9:
             ctrl_k += 1
-            out = arbiter.step(t, planner=planner_cmd)
+            # wheel feedback: the mode the wheels have settled in (None while they turn)
+            out = arbiter.step(t, planner=planner_cmd, wheels_mode=getattr(state, "settled_mode", None))
             planner_cmd = None
             drive = out.drive
         state = robot.step(drive, dt, soil_at=soil_at)
