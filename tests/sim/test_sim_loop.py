@@ -127,3 +127,23 @@ def test_thesis_chain_runs(short_world: World) -> None:
     # the thesis filter starts at d = 1.5 m (B.7 x0): it first moves closer, in side mode
     assert res.decision[0] == "goCloser"
     assert "side" in res.mode
+
+
+def test_block_mission_reports_row_sides() -> None:
+    from vinerow.sim.scenarios import block_faces, block_sides
+
+    w = World.from_spec(block_spec(seed=5, rows=2, length_m=6.0))
+    assert [f.name for f in block_faces(w)] == ["row0.left", "row1.right", "row1.left", "row0.right"]
+    sides = block_sides(w)
+    assert sides[1].start_m[0] == pytest.approx(6.0)  # row 1's right face is driven from its end back
+    res = run_scenario("block", world=w, max_time_s=45.0, camera=SMALL)
+    m = res.metrics
+    assert m["controller"] == "mission"
+    assert len(m["row_sides"]) == 4
+    first = m["row_sides"][0]
+    assert first["coverage"] >= 0.9
+    assert first["lateral_error_rms_m"] < 0.05
+    assert "row_end_error_m" in first
+    assert abs(first["row_end_error_m"]) < 1.0
+    assert m["collisions"] == 0
+    assert set(res.extra["phase"]) >= {"follow", "turn"}
