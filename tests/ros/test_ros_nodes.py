@@ -471,7 +471,7 @@ def test_software_in_the_loop_sim_drives_the_real_nodes(ros_node: Any, roscore: 
     for node in ("plane", "motion", "joy", "odom"):
         start_node(node)
     wait_until(lambda: "/control_joy" in subscribers(roscore, "/joy"), 40, "the control joy node")
-    sim = start_node("sim", "_laser:=false")
+    sim = start_node("sim", "__name:=sil_sim", "_laser:=false")  # private params persist per node name
     wait_until(lambda: len(truth.take()) > 0, 30, "the simulator")
     start = truth.take()[-1].pose.pose.position
     wait_until(lambda: bool(status.take()) and json.loads(status.take()[-1].data)["auto"], 20,
