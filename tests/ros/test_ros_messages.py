@@ -152,3 +152,27 @@ def test_missing_rospy_is_a_clear_error(monkeypatch: pytest.MonkeyPatch, capsys:
         import_rospy()
     assert main(["ros", "plane"]) == 2
     assert "vinerow ros: error: rospy is not importable" in capsys.readouterr().err
+
+
+def test_sim_bridge_inverts_the_arbiter_output_mapping() -> None:
+    from vinerow.config import RobotGeometry
+    from vinerow.records import SteeringMode
+    from vinerow.ros.sim_node import drive_from_robot_cmd, mode_from_outputs, scripted_joy
+    from vinerow.vehicle.arbiter import ArbiterConfig
+    from vinerow.vehicle.kinematics import steer_limit_rad
+    from vinerow.vehicle.modes import mode_levels
+    from vinerow.vehicle.teleop import Handshake, JoyState, decode
+
+    for mode in SteeringMode:
+        assert mode_from_outputs(*mode_levels(mode)) is mode
+    cfg, limit = ArbiterConfig(), steer_limit_rad(RobotGeometry())
+    d = drive_from_robot_cmd(0.3 / cfg.max_speed_mps * cfg.max_pwm, 0.5, SteeringMode.TWO_WD, cfg, limit)
+    assert (d.speed_mps, d.steer_rad) == pytest.approx((0.3, 0.5 * limit))
+    assert drive_from_robot_cmd(60.0, -1.0, SteeringMode.SIDE, cfg, limit).steer_rad == 0.0
+    assert drive_from_robot_cmd(1e6, 0.0, SteeringMode.TWO_WD, cfg, limit).speed_mps == cfg.max_speed_mps
+    # the scripted pad's handshake arms the vehicle layer's handshake
+    hs = Handshake()
+    for t in np.arange(0.0, 3.5, 0.05):
+        axes, buttons = scripted_joy(float(t))
+        hs.feed(decode(JoyState(float(t), axes, buttons)))
+    assert hs.armed
