@@ -12,7 +12,7 @@ its horizontal direction, so the 2D step runs once per column and the
 per-pixel work is a few comparisons and one texture lookup: no
 transcendental function per pixel.
 
-Segment rows (``segs``): ax, ay, bx, by, s_a, s_b, bottom_a, bottom_b, top_a,
+Hit buffers are ``(MAX_HITS, HIT_FIELDS, columns)``.  Segment rows (``segs``): ax, ay, bx, by, s_a, s_b, bottom_a, bottom_b, top_a,
 top_b, thick_a, thick_b, out_nx, out_ny, face_index.  Circle rows: x, y,
 radius, height, kind (0 post, 1 trunk).
 """
@@ -44,29 +44,29 @@ CLASS_GROUND = 4
 def _insert(hits: np.ndarray, row: int, n: int, t: float, kind: float, along: float, bottom: float, top: float,
             thick: float, cos_inc: float, face: float) -> int:  # pragma: no cover - compiled
     if n >= MAX_HITS:
-        if t >= hits[row, n - 1, 0]:
+        if t >= hits[n - 1, 0, row]:
             return n
         n -= 1
     i = n
-    while i > 0 and hits[row, i - 1, 0] > t:
+    while i > 0 and hits[i - 1, 0, row] > t:
         for f in range(HIT_FIELDS):
-            hits[row, i, f] = hits[row, i - 1, f]
+            hits[i, f, row] = hits[i - 1, f, row]
         i -= 1
-    hits[row, i, 0] = t
-    hits[row, i, 1] = kind
-    hits[row, i, 2] = along
-    hits[row, i, 3] = bottom
-    hits[row, i, 4] = top
-    hits[row, i, 5] = thick
-    hits[row, i, 6] = cos_inc
-    hits[row, i, 7] = face
+    hits[i, 0, row] = t
+    hits[i, 1, row] = kind
+    hits[i, 2, row] = along
+    hits[i, 3, row] = bottom
+    hits[i, 4, row] = top
+    hits[i, 5, row] = thick
+    hits[i, 6, row] = cos_inc
+    hits[i, 7, row] = face
     return n + 1
 
 
 @nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
 def cast_2d(px: float, py: float, hx: float, hy: float, t_max: float, segs: np.ndarray, circles: np.ndarray,
             hits: np.ndarray, row: int) -> int:  # pragma: no cover - compiled
-    """Sorted entry hits of the horizontal ray ``p + t h`` (``|h| = 1``), ``0 < t < t_max``, into ``hits[row]``.
+    """Sorted entry hits of the horizontal ray ``p + t h`` (``|h| = 1``), ``0 < t < t_max``, into ``hits[:, :, row]``.
 
     Returns the count.
     """
@@ -117,30 +117,30 @@ def cast_2d(px: float, py: float, hx: float, hy: float, t_max: float, segs: np.n
 @nb.njit(inline="always", **_JIT)  # type: ignore[misc,untyped-decorator]
 def resolve(hits: np.ndarray, row: int, n: int, z0: float, k: float, texture: np.ndarray, cell_inv: float,
             t_ground: float) -> tuple[float, int]:  # pragma: no cover - compiled
-    """First real hit along a ray of slope ``k`` among ``hits[row, :n]``: ``(t, class)``, t = inf if none."""
+    """First real hit along a ray of slope ``k`` among ``hits[:n, :, row]``: ``(t, class)``, t = inf if none.
+
+    The laser uses it; the camera kernel has the same logic inlined.
+    """
     th = texture.shape[1]
     tw = texture.shape[2]
     for i in range(n):
-        t = hits[row, i, 0]
+        t = hits[i, 0, row]
         if t >= t_ground:
             break
         z = z0 + k * t
-        kind = hits[row, i, 1]
+        kind = hits[i, 1, row]
         if kind == KIND_FACE:
-            if z < hits[row, i, 3] or z > hits[row, i, 4]:
+            if z < hits[i, 3, row] or z > hits[i, 4, row]:
                 continue
-            iu = int(hits[row, i, 2] * cell_inv) & (tw - 1)  # texture width is a power of two
+            iu = int(hits[i, 2, row] * cell_inv) & (tw - 1)  # texture width is a power of two
             iv = int(z * cell_inv)
             if iv >= th:
                 iv = th - 1
-            depth = texture[int(hits[row, i, 7]), iv, iu]
-            if depth >= hits[row, i, 5]:
+            depth = texture[int(hits[i, 7, row]), iv, iu]
+            if depth >= hits[i, 5, row]:
                 continue  # a hole through the whole canopy
-            c = hits[row, i, 6]
-            if c < 0.25:
-                c = 0.25
-            return t + depth / c, CLASS_CANOPY
-        if z < 0.0 or z > hits[row, i, 4]:
+            return t + depth * hits[i, 6, row], CLASS_CANOPY  # field 6 holds 1 / cos(incidence)
+        if z < 0.0 or z > hits[i, 4, row]:
             continue
         return t, (CLASS_POST if kind == KIND_POST else CLASS_TRUNK)
     if t_ground < math.inf:
@@ -164,8 +164,9 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
     ``inv_hlen`` (H, W): 1 / horizontal length of the ray direction with
     camera z = 1; ``ground_t`` (H, W): horizontal distance at which the ray
     meets the ground ``z0 / -slope`` (inf if it looks up), precomputed;
-    ``xn, yn``: the pinhole ray ``(xn[u], yn[v], 1)``.  ``hitbuf`` (W,
-    MAX_HITS, HIT_FIELDS) and ``counts`` (W,) are scratch.  For a level
+    ``xn, yn``: the pinhole ray ``(xn[u], yn[v], 1)``.  ``hitbuf``
+    (MAX_HITS, HIT_FIELDS, W), column index last so that a sweep along an
+    image row reads it in order, and ``counts`` (W,) are scratch.  For a level
     camera the 2D casts run once per column, then the pixels are resolved
     row by row (contiguous memory, no transcendental function per pixel).
 
@@ -214,25 +215,25 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
             t_hit = math.inf
             cls = CLASS_NONE
             for i in range(n):
-                t = hitbuf[u, i, 0]
+                t = hitbuf[i, 0, u]
                 if t >= t_ground:
                     break
                 z = z0 + k * t
-                if hitbuf[u, i, 1] == KIND_FACE:
-                    if z < hitbuf[u, i, 3] or z > hitbuf[u, i, 4]:
+                if hitbuf[i, 1, u] == KIND_FACE:
+                    if z < hitbuf[i, 3, u] or z > hitbuf[i, 4, u]:
                         continue
-                    iu = int(hitbuf[u, i, 2] * cell_inv) & (tw - 1)  # texture width is a power of two
+                    iu = int(hitbuf[i, 2, u] * cell_inv) & (tw - 1)  # texture width is a power of two
                     iv = min(int(z * cell_inv), th - 1)
-                    d = texture[int(hitbuf[u, i, 7]), iv, iu]
-                    if d >= hitbuf[u, i, 5]:
+                    d = texture[int(hitbuf[i, 7, u]), iv, iu]
+                    if d >= hitbuf[i, 5, u]:
                         continue  # a hole through the whole canopy
-                    t_hit = t + d * hitbuf[u, i, 6]  # 1 / cos(incidence), clamped at cos 0.25
+                    t_hit = t + d * hitbuf[i, 6, u]  # 1 / cos(incidence), clamped at cos 0.25
                     cls = CLASS_CANOPY
                     break
-                if z < 0.0 or z > hitbuf[u, i, 4]:
+                if z < 0.0 or z > hitbuf[i, 4, u]:
                     continue
                 t_hit = t
-                cls = CLASS_POST if hitbuf[u, i, 1] == KIND_POST else CLASS_TRUNK
+                cls = CLASS_POST if hitbuf[i, 1, u] == KIND_POST else CLASS_TRUNK
                 break
             if cls == CLASS_NONE and t_ground < math.inf:
                 t_hit = t_ground
@@ -275,7 +276,7 @@ render_cloud_parallel = nb.njit(parallel=True, **_JIT)(_render_cloud)
 def cast_beams(px: float, py: float, height: float, angles_world: np.ndarray, t_max: float, segs: np.ndarray,
                circles: np.ndarray, texture: np.ndarray, cell_inv: float, out: np.ndarray) -> None:  # pragma: no cover
     """Horizontal laser beams at ``height``: range of the first hit per beam (inf for none)."""
-    hits = np.empty((1, MAX_HITS, HIT_FIELDS))
+    hits = np.empty((MAX_HITS, HIT_FIELDS, 1))
     for b in range(angles_world.shape[0]):
         a = angles_world[b]
         n = cast_2d(px, py, math.cos(a), math.sin(a), t_max, segs, circles, hits, 0)

@@ -207,7 +207,7 @@ class DepthCamera:
         self._normal = table_rng.standard_normal(TABLE_SIZE).astype(np.float32)
         self._uniform = table_rng.random(TABLE_SIZE).astype(np.float32)
         self._klass = np.zeros((h, w), dtype=np.uint8)
-        self._hitbuf = np.empty((w, _raycast.MAX_HITS, _raycast.HIT_FIELDS))
+        self._hitbuf = np.empty((_raycast.MAX_HITS, _raycast.HIT_FIELDS, w))  # column-minor: rows sweep it in order
         self._counts = np.zeros(w, dtype=np.int64)
 
     @property
