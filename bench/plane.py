@@ -220,6 +220,7 @@ def peak_memory_bytes(points: np.ndarray, config: PlaneConfig) -> int:
 def kernel_costs(points: np.ndarray, repeats: int) -> dict[str, float]:
     flat = points.reshape(-1)
     bounds = np.asarray(CropBox().bounds(), dtype=np.float32)
+    nobox = np.asarray(NO_CROP_BOUNDS, dtype=np.float32)
     coef = np.array([0.0, 0.0, -1.0, 0.6, THRESH, 0.0, 0.0, 0.6], dtype=np.float32)
     acc = np.zeros(11)
 
@@ -234,8 +235,15 @@ def kernel_costs(points: np.ndarray, repeats: int) -> dict[str, float]:
     return {
         "numpy sum of the frame (one memory pass)": med(lambda: flat.sum()),
         "count_inside (crop test only)": med(lambda: kern.count_inside(flat, bounds)),
-        "count_pass (crop + distance + count + r^2)": med(lambda: kern.count_pass(flat, bounds, coef)),
-        "moments_pass (crop + distance + 10 sums)": med(lambda: kern.moments_pass(flat, bounds, coef, acc)),
+        "count_pass, thesis box (crop + distance + count + inside + r^2)": med(
+            lambda: kern.count_pass(flat, bounds, coef, False, True, True)
+        ),
+        "count_pass, no box (finiteness + distance + count + r^2)": med(
+            lambda: kern.count_pass(flat, nobox, coef, False, False, False)
+        ),
+        "moments_pass, thesis box (crop + distance + count + 9 sums)": med(
+            lambda: kern.moments_pass(flat, bounds, coef, acc)
+        ),
     }
 
 
