@@ -12,7 +12,8 @@ its horizontal direction, so the 2D step runs once per column and the
 per-pixel work is a few comparisons and one texture lookup: no
 transcendental function per pixel.
 
-Hit buffers are ``(MAX_HITS, HIT_FIELDS, columns)``.  Segment rows (``segs``): ax, ay, bx, by, s_a, s_b, bottom_a, bottom_b, top_a,
+Hit buffers are ``(MAX_HITS, HIT_FIELDS, columns)``.
+Segment rows (``segs``): ax, ay, bx, by, s_a, s_b, bottom_a, bottom_b, top_a,
 top_b, thick_a, thick_b, out_nx, out_ny, face_index.  Circle rows: x, y,
 radius, height, kind (0 post, 1 trunk).
 """
