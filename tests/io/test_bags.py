@@ -291,3 +291,15 @@ def test_misaligned_buffer_and_fast_path_agree() -> None:
     raw = np.frombuffer(b"\0" + enc.data, dtype=np.uint8)[1:]  # data not 4-byte aligned: the generic path
     kw = {"height": 5, "width": 7, "fields": enc.fields, "point_step": 12, "row_step": 84, "is_bigendian": False}
     np.testing.assert_array_equal(decode_xyz(raw, **kw), decode_xyz(enc.data, **kw))  # type: ignore[arg-type]
+
+
+def test_unclosed_rosbag_record_file_is_salvaged(tmp_path: Path) -> None:
+    """``rosbag record`` killed hard leaves ``NAME.bag.active`` without an index."""
+    bag = write_cloud_bag(tmp_path / "run.bag", _frames(8, 24, 32))
+    active = tmp_path / "run_2026-12-13-21-00-00.bag.active"
+    data = bag.read_bytes()
+    active.write_bytes(data[: int(len(data) * 0.7)])
+    assert storage_of(active) == "ros1"
+    report, it = open_clouds(active)
+    assert len([f for f in it if f.points is not None]) >= 4
+    assert report.salvaged

@@ -102,6 +102,3 @@ def start_node(roscore: str, tmp_path: Path) -> Iterator[Callable[..., subproces
         _stop(p)
         log.close()
 
-
-def node_log(tmp_path: Path, name: str) -> str:
-    return "\n".join(p.read_text() for p in sorted(tmp_path.glob(f"{name}_*.log")))
