@@ -8,6 +8,8 @@ firm soil with the thesis chain (B.3 plane, B.7 filter, B.4 controller).
 suite of ``vinerow compare``: ``straight``, ``curved``, ``gaps``, ``noisy``
 (rough, porous canopy; speckle and floating depth at posts), ``dropouts``
 (30 % of the depth pixels missing) and ``sun`` (sunlight artefacts).
+``endurance``: 4 rows of 250 m with a 1 m and a 2 m gap every 25 m and 30 %
+dropped pixels, the whole-block mission (2 km of row sides).
 
 :func:`run_scenario` builds the world, camera, pipeline, arbiter and robot
 and runs the closed loop; it is what ``vinerow sim`` calls.
@@ -52,6 +54,19 @@ def _block(seed: int) -> WorldSpec:
     return block_spec(seed=seed, name="block")
 
 
+def _endurance(seed: int) -> WorldSpec:
+    """4 rows of 250 m (2 km of row sides), a 1 m and a 2 m gap every 25 m in every row."""
+    length = 250.0
+    gaps = []
+    for r in range(4):
+        row = []
+        for k in range(int(length // 25.0)):
+            base = 25.0 * k + 3.0 * r
+            row += [(base + 6.0, base + 7.0), (base + 16.0, base + 18.0)]
+        gaps.append([g for g in row if g[1] < length - 1.0])
+    return block_spec(seed=seed, length_m=length, gaps=gaps, name="endurance")
+
+
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
@@ -70,6 +85,9 @@ SCENARIOS: dict[str, Scenario] = {
                  camera=CameraConfig(sunlight=True)),
         Scenario("block", "the whole 4-row block, every row side, with row ends and headland turns", _block,
                  controller="tracking", filter="cv", start_along_m=0.0, max_time_s=900.0, mission=True),
+        Scenario("endurance", "2 km of row sides (4 x 250 m) with 1 m and 2 m gaps and 30 % of the pixels dropped",
+                 _endurance, camera=CameraConfig(dropout=0.3), controller="tracking", filter="cv",
+                 start_along_m=0.0, max_time_s=6000.0, mission=True),
     )
 }
 COMPARE_SUITE = ("straight", "curved", "gaps", "noisy", "dropouts")
