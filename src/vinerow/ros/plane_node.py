@@ -14,9 +14,11 @@ crops the cloud to the thesis box, fits the wall plane and publishes
 
 Parameters (private, thesis defaults): ``~threshold`` 0.01 m, ``~crop_z``
 [0.1, 1.0], ``~crop_y`` [-0.6, 0.3], ``~no_crop`` false, ``~seed`` 0,
-``~publish_cropped`` true, ``~frame_id`` (used when the cloud has none).
-A cloud without x/y/z fields, an empty cloud or one without a plane is
-logged (throttled) and dropped.
+``~publish_cropped`` true, ``~frame_id`` (used when the cloud has none),
+``~min_inliers`` (``PipelineConfig.min_inliers``, 200: the wall message
+carries no inlier count, so the pipeline's check is made here).  A cloud
+without x/y/z fields, an empty cloud or one without a plane is logged
+(throttled) and dropped.
 """
 
 from __future__ import annotations
@@ -29,9 +31,10 @@ from typing import Any
 import numpy as np
 
 from vinerow.config import CAMERA_FRAME
-from vinerow.errors import VinerowError
+from vinerow.errors import PlaneNotFound, VinerowError
 from vinerow.perception.crop import CropBox, crop_points
 from vinerow.perception.plane import PlaneConfig, fit_plane, warm_up
+from vinerow.pipeline import PipelineConfig
 from vinerow.ros._node import Throttle, init_node, json_string, param
 from vinerow.ros.messages import cloud_from_points, points_from_cloud, stamp_to_s, wall_class, wall_msg_from_plane
 from vinerow.ros.stats import FrameStats
@@ -61,6 +64,7 @@ class PlaneNode:
         self.rng = np.random.default_rng(param(rospy, "seed", 0))
         self.frame_id = param(rospy, "frame_id", CAMERA_FRAME)
         self.publish_cropped = param(rospy, "publish_cropped", True)
+        self.min_inliers = param(rospy, "min_inliers", PipelineConfig().min_inliers)
         self.stats = FrameStats()
         self.warn = Throttle(rospy.logwarn)
         warm_up(np.float32)
@@ -77,6 +81,8 @@ class PlaneNode:
         try:
             points = points_from_cloud(msg)
             plane = fit_plane(points, self.config, self.rng)
+            if plane.inliers < self.min_inliers:
+                raise PlaneNotFound(f"plane has {plane.inliers} inliers < ~min_inliers {self.min_inliers}")
         except VinerowError as exc:
             self.stats.error(f"{type(exc).__name__}: {exc}", seq)
             self.warn(type(exc).__name__, f"cloud {seq} dropped: {exc}")
