@@ -526,3 +526,36 @@ def test_vinerow_sim_ros_publishes_the_robot_topics_and_ends(ros_node: Any, rosc
     assert stamps == sorted(stamps)
     for c in (clouds, scans, enc):
         c.close()
+
+
+def test_recorded_bag_of_live_clouds_replays_offline(ros_node: Any, roscore: str, tmp_path: Path) -> None:
+    """BagRecorder runs Debian's rosbag record; vinerow replay reads that bag (interop with ROS's own writer)."""
+    rospy = ros_node
+    from vinerow.io.replay import replay_bag
+    from vinerow.ros.recorder import BagRecorder
+
+    topic = "/recorded/points"
+    pub = rospy.Publisher(topic, PointCloud2, queue_size=5)
+    rec = BagRecorder(tmp_path / "bags", [topic], prefix="live", node_name="pytest_record",
+                      log=tmp_path / "record.log")
+    rec.start()
+    try:
+        wait_until(lambda: "/pytest_record" in subscribers(roscore, topic), 20, "rosbag record to subscribe")
+        wait_until(lambda: pub.get_num_connections() > 0, 10, "the recorder's connection")
+        rng = np.random.default_rng(11)
+        for _ in range(30):
+            pub.publish(cloud_msg(rospy, wall_cloud(rng, 120, 160)))
+            time.sleep(1 / 30)
+        time.sleep(0.5)
+    finally:
+        rec.stop()
+    assert not rec.recording
+    (bag,) = list((tmp_path / "bags").glob("live*.bag"))
+    result = replay_bag(bag, topic=topic)
+    assert len(result.frames) >= 25
+    s = math.hypot(SLOPE, 1.0)
+    for f in result.frames:
+        assert f.plane is not None
+        np.testing.assert_allclose(f.plane.normal, [SLOPE / s, 0.0, -1.0 / s], atol=3e-3)
+        assert f.plane.offset_m == pytest.approx(D0 / s, abs=3e-3)
+    pub.unregister()
