@@ -14,8 +14,9 @@ depth, and three switchable outdoor artefacts: ``sunlight`` (the IR
 projector is washed out: range limited and fill rate falling with depth),
 ``speckle`` (isolated pixels with random depth) and ``post_float`` (stereo
 mismatches at the repetitive posts: a few pixels of disparity, so depth
-floats in front of the post).  Random numbers come from lookup tables read
-at an offset drawn from the caller's generator each frame.
+floats in front of the post).  Random numbers come from a per-pixel integer
+hash of a seed drawn from the caller's generator each frame, normals from a
+small shuffled inverse-CDF table: no transcendental function per pixel.
 """
 
 from __future__ import annotations
@@ -33,7 +34,6 @@ from vinerow.records import FloatArray, Pose2D
 from vinerow.sim import _raycast
 from vinerow.sim.world import World
 
-TABLE_SIZE = 1 << 19  # more entries than pixels: no value repeats within a frame
 
 
 @dataclass(frozen=True)
@@ -204,8 +204,12 @@ class DepthCamera:
         self._half_width = float(np.max(np.abs(side) / np.maximum(along, 1e-3)))
         self.rows = self._row_band()
         table_rng = np.random.default_rng(0x0D435)
-        self._normal = table_rng.standard_normal(TABLE_SIZE).astype(np.float32)
-        self._uniform = table_rng.random(TABLE_SIZE).astype(np.float32)
+        # standard normals at evenly spaced probabilities (inverse CDF), shuffled: exact mean 0, std ~1
+        probs = (np.arange(_raycast.GAUSS_TABLE_SIZE) + 0.5) / _raycast.GAUSS_TABLE_SIZE
+        from scipy.special import ndtri
+
+        gauss = ndtri(probs)
+        self._gauss = (table_rng.permutation(gauss) / gauss.std()).astype(np.float32)
         self._klass = np.zeros((h, w), dtype=np.uint8)
         self._hitbuf = np.empty((_raycast.MAX_HITS, _raycast.HIT_FIELDS, w))  # column-minor: rows sweep it in order
         self._counts = np.zeros(w, dtype=np.int64)
@@ -242,7 +246,7 @@ class DepthCamera:
 
         ``full=True`` renders every pixel to the camera's range even with a
         crop hint (for recording and ROS).  ``rng`` draws the frame's noise
-        offsets (None: noise-free, no dropouts).
+        seed (None: noise-free, no dropouts).
         """
         cfg = self.config
         h, w = cfg.height_px, cfg.width_px
@@ -259,11 +263,11 @@ class DepthCamera:
         segs_all, circles_all = world_segments(world)
         segs, circles = cull(segs_all, circles_all, px, py, t_max, ax, ay, self._half_width)
         if rng is None:
-            offsets = np.zeros(4, dtype=np.int64)
+            seed = np.zeros(1, dtype=np.uint64)
             p_drop = far = speckle = p_float = sigma = 0.0
         else:
-            # each frame reads the noise tables sequentially (cache friendly) from random starting points
-            offsets = rng.integers(0, TABLE_SIZE, size=4).astype(np.int64)
+            # one 64-bit seed per frame; every pixel hashes it with its index (no tables to stream)
+            seed = rng.integers(0, 2**32, size=1, dtype=np.uint64)
             p_drop, speckle, p_float = cfg.dropout, cfg.speckle, cfg.post_float
             far = cfg.sunlight_far_dropout if cfg.sunlight else cfg.far_dropout
             sigma = cfg.sigma_coef_per_m
@@ -271,8 +275,10 @@ class DepthCamera:
         kernel(out, self._klass, v0, v1, px, py, pz, c, s, self.hbx, self.hby, self.slope, self.inv_hlen,
                self.ground_t, self.xn,
                self.yn, self.level, t_max, z_clip, segs, circles, world.texture, 1.0 / world.texture_cell_m,
-               self._hitbuf, self._counts, cfg.min_range_m, max_z, sigma, cfg.fx_px * cfg.baseline_m, p_drop, far,
-               speckle, p_float, self._normal, self._uniform, offsets)
+               self._hitbuf, self._counts, cfg.min_range_m, max_z)
+        if rng is not None:
+            _raycast.apply_noise(out, self._klass, v0, v1, seed, self._gauss, sigma, p_drop, far, cfg.min_range_m,
+                                 max_z, speckle, p_float, cfg.fx_px * cfg.baseline_m)
         return out
 
     @property
