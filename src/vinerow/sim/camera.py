@@ -35,7 +35,6 @@ from vinerow.sim import _raycast
 from vinerow.sim.world import World
 
 
-
 @dataclass(frozen=True)
 class CameraConfig:
     """D435 depth stream settings; defaults from Intel's D435 datasheet and the thesis (640x480 at 30 Hz)."""
