@@ -278,7 +278,7 @@ def apply_noise(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, seed: np.n
     for v in range(v0, v1):
         for u in range(w):
             z = out[v, u, 2]
-            if z != z:  # noqa: PLR0124
+            if z != z:
                 continue  # NaN: no depth already
             # numba widens integer arithmetic to 64 bits: mask back to 32 after each multiply
             x = (np.uint64(v * w + u) * _H1 + s) & _MASK32
