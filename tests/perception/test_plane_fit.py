@@ -416,3 +416,15 @@ def test_no_copy_of_the_frame() -> None:
     finally:
         tracemalloc.stop()
     assert peak < 0.1 * frame.points.nbytes
+
+
+def test_read_only_input() -> None:
+    """A read-only frame (numpy.frombuffer over message bytes) is fitted without a copy, same result."""
+    warm_up(np.float32, readonly=True)
+    frame = synthetic_wall_frame(np.random.default_rng(13))
+    ro = np.frombuffer(frame.points.tobytes(), dtype=np.float32).reshape(frame.points.shape)
+    assert not ro.flags.writeable
+    a = fit_plane(ro, rng=np.random.default_rng(2))
+    b = fit_plane(frame.points, rng=np.random.default_rng(2))
+    np.testing.assert_array_equal(a.normal, b.normal)
+    assert a.inliers == b.inliers

@@ -203,20 +203,28 @@ def _raise_too_few(rows: NDArray[np.floating], box: CropBox | None, inside: int)
     )
 
 
-def warm_up(dtype: type[np.floating] = np.float32) -> None:
+def warm_up(dtype: type[np.floating] = np.float32, readonly: bool = False) -> None:
     """Load (or compile) every kernel for clouds of ``dtype``, so that the first real frame is not slowed.
 
     With ``cache=True`` the compiled code is read from ``__pycache__``
     (a few hundred ms on first use in a process; compiling them the first
-    time takes about 10 s for float32 and float64 together).  Call it once before timing or before the first frame.
+    time takes about 10 s for float32 and float64 together).  Call it once
+    before timing or before the first frame.  Read-only arrays (for example
+    ``numpy.frombuffer`` over a message's bytes) are a separate numba type
+    with their own compiled code: pass ``readonly=True`` if the frames come
+    that way (the first compile of those takes about 8 s more).
     """
     rng = np.random.default_rng(0)
     grid = np.stack(np.meshgrid(np.linspace(-1, 1, 48), np.linspace(-1, 1, 48)), axis=-1).reshape(-1, 2)
     pts = np.column_stack([grid, 2.0 + 0.001 * rng.standard_normal(grid.shape[0])]).astype(dtype)
-    fit_plane(pts, PlaneConfig(crop=None), rng)
-    rows = np.ascontiguousarray(np.tile(pts, (3, 1)))  # 6912 points: exercises the strided sample too
-    flat = rows.reshape(-1)
-    bounds = np.asarray(NO_CROP_BOUNDS, dtype=rows.dtype)
-    k.count_inside(flat, bounds)
-    k.sample_every(rows, bounds, 2, 0, np.empty((rows.shape[0], 3), np.float32))
-    fit_plane(rows, PlaneConfig(crop=None), rng)
+    rows = np.ascontiguousarray(np.tile(pts, (4, 1)))  # 9216 points: the strided and the sparse sample paths
+    variants = [rows]
+    if readonly:
+        frozen = rows.copy()
+        frozen.flags.writeable = False
+        variants.append(frozen)
+    for cloud in variants:
+        fit_plane(cloud[: pts.shape[0]], PlaneConfig(crop=None), rng)
+        fit_plane(cloud, PlaneConfig(crop=None), rng)
+        fit_plane(cloud, PlaneConfig(crop=CropBox(z_m=(1.99, 2.01), y_m=(-0.1, 0.1), x_m=(-0.1, 0.1))), rng)
+        fit_plane(cloud, PlaneConfig(refine=False, crop=None), rng)
