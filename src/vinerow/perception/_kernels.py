@@ -166,6 +166,8 @@ def ransac(xs, ys, zs, n, threshold, confidence, max_iterations, seed, ref, cos_
         block = n // 8 if n >= 256 else n
     log_fail = math.log(1.0 - confidence)
     use_ref = cos_min > -1.0
+    n_blocks = (n + block - 1) // block
+    floor = np.zeros(n_blocks + 1)
     while it < needed:
         it += 1
         i = _below(state, n)
@@ -182,14 +184,15 @@ def ransac(xs, ys, zs, n, threshold, confidence, max_iterations, seed, ref, cos_
         nx = uy * vz - uz * vy
         ny = uz * vx - ux * vz
         nz = ux * vy - uy * vx
-        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-        uu = math.sqrt(ux * ux + uy * uy + uz * uz)
-        vv = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if not nn > 1e-9 * uu * vv or nn == 0.0:  # collinear or coincident: no plane
+        nn2 = nx * nx + ny * ny + nz * nz
+        uu2 = ux * ux + uy * uy + uz * uz
+        vv2 = vx * vx + vy * vy + vz * vz
+        if not nn2 > 1e-18 * uu2 * vv2 or nn2 == 0.0:  # collinear or coincident: no plane
             continue
-        nx /= nn
-        ny /= nn
-        nz /= nn
+        inv = 1.0 / math.sqrt(nn2)
+        nx *= inv
+        ny *= inv
+        nz *= inv
         if use_ref and abs(nx * ref[0] + ny * ref[1] + nz * ref[2]) < cos_min:
             continue
         dd = -(nx * xs[i] + ny * ys[i] + nz * zs[i])
@@ -199,22 +202,29 @@ def ransac(xs, ys, zs, n, threshold, confidence, max_iterations, seed, ref, cos_
         d = np.float32(dd)
         if best > 0 and block < n:
             # preemption: score block by block, drop the hypothesis as soon as its running count is far
-            # (margin sigmas, binomial) below what the best plane so far would have at that point
+            # (margin sigmas, binomial) below what the best plane so far had at that point
             cnt = 0
             lo = 0
+            q = 0
+            dropped = False
             while lo < n:
                 hi = min(n, lo + block)
                 cnt += _count_block(xs, ys, zs, lo, hi, a, b, c, d, t)
                 lo = hi
-                expect = best * (hi / n)
-                if cnt < expect - margin * math.sqrt(expect) - 1.0:
+                if cnt < floor[q]:
+                    dropped = True
                     break
-            if lo < n:
+                q += 1
+            if dropped:
                 continue
         else:
             cnt = _count_block(xs, ys, zs, 0, n, a, b, c, d, t)
         if cnt > best:
             best = cnt
+            for q in range(n_blocks):  # the preemption floors for the new best
+                hi = min(n, (q + 1) * block)
+                expect = best * (hi / n)
+                floor[q] = expect - margin * math.sqrt(expect) - 1.0
             out[0] = nx
             out[1] = ny
             out[2] = nz
