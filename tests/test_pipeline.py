@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -148,7 +149,12 @@ def test_absurd_wall_is_kept_from_the_filter_and_reported() -> None:
     assert not res.estimate.measured
     assert res.estimate.distance_m == pytest.approx(0.6, abs=0.01)
     assert res.decision is Decision.SLOW
-    res = pipe.process_wall(wall(0.6, 80.0, 1.1), 1.1)
+    end_cap = wall(0.6, 95.0, 1.1)  # the canopy's end face seen sideways after the row end: behind, ignored
+    res = pipe.process_wall(end_cap, 1.1)
+    assert res.decision is Decision.SLOW
+    assert "across the row" in res.error
+    ahead = replace(wall(0.5, 80.0, 1.2), point_base=np.array([0.5, 0.0, 0.7]))
+    res = pipe.process_wall(ahead, 1.2)
     assert res.decision is Decision.STOP
     assert "in front" in res.reason
 

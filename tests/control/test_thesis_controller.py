@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -210,13 +211,17 @@ def test_no_measurement_slows_then_stops_after_the_blind_distance() -> None:
     [
         (0.2, 0.0, Decision.STOP, "too close"),
         (0.6, 70.0, Decision.STOP, "in front"),
+        (0.6, -95.0, Decision.SLOW, "across the row"),
         (5.0, 0.0, Decision.SLOW, "absurd"),
     ],
 )
 def test_dangerous_and_absurd_walls(d: float, h: float, decision: Decision, text: str) -> None:
     ctl = ThesisController()
     ctl.step(None, wall(0.6, 0.0), 0.0)
-    out = ctl.step(None, wall(d, h), 0.1)
+    w = wall(d, h)
+    if text == "in front":  # the plane's nearest point 0.5 m ahead of base_link
+        w = replace(w, point_base=np.array([0.5, 0.0, 0.7]))
+    out = ctl.step(None, w, 0.1)
     assert out.decision is decision
     assert text in out.reason
 

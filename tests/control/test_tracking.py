@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -155,13 +156,17 @@ def test_stops_after_timeout_and_says_why() -> None:
     [
         (0.2, 0.0, Decision.STOP, "too close"),
         (0.6, 80.0, Decision.STOP, "in front"),
+        (0.6, -95.0, Decision.SLOW, "across the row"),
         (4.0, 0.0, Decision.SLOW, "absurd"),
     ],
 )
 def test_absurd_distance_and_wall_in_front(d: float, h: float, decision: Decision, text: str) -> None:
     ctl = TrackingController()
     ctl.step(None, wall(0.6, 0.0), 0.0)
-    out = ctl.step(None, wall(d, h), 1 / 30)
+    w = wall(d, h)
+    if text == "in front":  # the plane's nearest point 0.5 m ahead of base_link
+        w = replace(w, point_base=np.array([0.5, 0.0, 0.7]))
+    out = ctl.step(None, w, 1 / 30)
     assert out.decision is decision
     assert text in out.reason
 

@@ -27,10 +27,12 @@ class SafetyConfig:
     blind_speed_factor: float = 0.5  # forward speed factor while no measurement
     min_distance_m: float = 0.35  # a wall closer than this to base_link: stop (the chassis is 0.29 m wide each side)
     max_distance_m: float = 2.0  # a plane farther than this is absurd for a row face: ignore the frame
-    max_wall_heading_deg: float = 45.0  # |heading| beyond this: the plane faces the robot's front: stop
+    max_wall_heading_deg: float = 45.0  # |heading| beyond this the plane is across the row, not its face
+    front_stop_distance_m: float = 1.0  # such a plane ahead of base_link closer than this: a wall in front, stop
 
     def __post_init__(self) -> None:
-        for name in ("max_blind_distance_m", "measurement_timeout_s", "min_distance_m", "max_distance_m"):
+        for name in ("max_blind_distance_m", "measurement_timeout_s", "min_distance_m", "max_distance_m",
+                     "front_stop_distance_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"SafetyConfig.{name} must be a positive finite number, got {v!r}")
@@ -58,21 +60,28 @@ def wall_danger(wall: WallMeasurement, config: SafetyConfig) -> tuple[str, bool]
 
     ``("", False)``: usable.  ``(reason, True)``: stop now (too close, or a
     wall in front).  ``(reason, False)``: absurd, ignore this frame.
+
+    A plane at more than ``max_wall_heading_deg`` to the robot is across the
+    row.  It is a wall in front only when the plane point nearest the camera
+    lies ahead of base_link (``point_base[0] > 0``) within
+    ``front_stop_distance_m``; otherwise (for example the end face of the
+    canopy seen sideways after passing the row end) the frame is ignored.
     """
     d, h = wall.distance_m, wall.heading_deg
     if not (math.isfinite(d) and math.isfinite(h)):
         return f"non-finite wall measurement (distance {d!r}, heading {h!r}): ignored", False
+    if abs(h) > config.max_wall_heading_deg:
+        ahead = float(wall.point_base[0]) if wall.point_base.shape == (3,) else math.nan
+        if math.isfinite(ahead) and 0.0 < ahead < config.front_stop_distance_m:
+            return f"wall in front: plane at {h:+.1f} deg, {ahead:.2f} m ahead: stop", True
+        return f"plane across the row ({h:+.1f} deg to the robot, not its face): frame ignored", False
     return distance_heading_danger(d, h, config)
 
 
 def distance_heading_danger(distance_m: float, heading_deg: float, config: SafetyConfig) -> tuple[str, bool]:
-    """As :func:`wall_danger` for a distance and heading (raw or filtered)."""
+    """As :func:`wall_danger` for a distance and heading (raw or filtered; no position: an oblique plane is ignored)."""
     if abs(heading_deg) > config.max_wall_heading_deg:
-        return (
-            f"wall in front: plane at {heading_deg:+.1f} deg to the robot "
-            f"(limit {config.max_wall_heading_deg:g}): stop",
-            True,
-        )
+        return f"plane at {heading_deg:+.1f} deg to the robot (limit {config.max_wall_heading_deg:g}): ignored", False
     if distance_m < config.min_distance_m:
         return f"wall too close: {distance_m:.3f} m < {config.min_distance_m:g} m: stop", True
     if distance_m > config.max_distance_m:
