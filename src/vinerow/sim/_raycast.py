@@ -28,14 +28,19 @@ import numpy as np
 
 _JIT: dict[str, Any] = {"cache": True, "nogil": True, "fastmath": {"contract", "nsz", "arcp"}, "error_model": "numpy"}
 
-_H1 = np.uint64(0x9E3779B1)  # hashing constants (golden ratio, murmur3 finaliser)
-_H2 = np.uint64(0x85EBCA6B)
-_H3 = np.uint64(0xC2B2AE35)
-_MASK32 = np.uint64(0xFFFFFFFF)
-_R8 = np.uint64(8)
-_R13 = np.uint64(13)
-_R16 = np.uint64(16)
+_G = np.uint64(0x9E3779B97F4A7C15)  # splitmix64 (golden ratio increment and finaliser)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_LCG_A = np.uint64(6364136223846793005)  # Knuth's MMIX LCG
+_LCG_C = np.uint64(1442695040888963407)
+_S16 = np.uint64(16)
+_S28 = np.uint64(28)
+_S30 = np.uint64(30)
+_S31 = np.uint64(31)
+_S40 = np.uint64(40)
+_LOW12 = np.uint64(0xFFF)
 _U24 = 1.0 / 16777216.0
+_U12 = 1.0 / 4096.0
 GAUSS_TABLE_SIZE = 4096  # fits in L1 with the rest of the hot loop's data
 
 MAX_HITS = 24
@@ -164,8 +169,9 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
                   inv_hlen: np.ndarray, ground_t: np.ndarray, xn: np.ndarray, yn: np.ndarray, level: bool,
                   t_max: float, z_clip: float,
                   segs: np.ndarray, circles: np.ndarray, texture: np.ndarray, cell_inv: float,
-                  hitbuf: np.ndarray, counts: np.ndarray, min_z: float,
-                  max_z: float) -> None:  # pragma: no cover - compiled
+                  hitbuf: np.ndarray, counts: np.ndarray, min_z: float, max_z: float, noisy: bool,
+                  seed: np.ndarray, gauss_tab: np.ndarray, sigma_coef: float, p_drop: float, far_drop: float,
+                  p_speckle: float, p_float: float, fb: float) -> None:  # pragma: no cover - compiled
     """Ray-cast image rows v0..v1-1 and write the organized cloud ``out`` (H, W, 3) float32 (NaN: no depth).
 
     ``hbx, hby`` (H, W): horizontal unit direction of each pixel ray in
@@ -179,8 +185,9 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
     camera the 2D casts run once per column, then the pixels are resolved
     row by row (contiguous memory, no transcendental function per pixel).
 
-    Noise-free: :func:`apply_noise` adds the sensor model in a second,
-    branch-light pass (cheaper than inline: measured 0.8 vs 1.4 ms a frame).
+    With ``noisy``, :func:`noise_row` then applies the sensor model to each
+    row while it is in the cache (cheaper than inline in the per-pixel loop:
+    about 1.4 ms a frame inline, 1.1 ms as a separate pass over the frame).
     """
     h = out.shape[0]
     w = out.shape[1]
@@ -251,63 +258,63 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
                 out[v, u, 0] = nan
                 out[v, u, 1] = nan
                 out[v, u, 2] = nan
+        if noisy:
+            noise_row(out, klass, v, xn, yn, seed, gauss_tab, sigma_coef, p_drop, far_drop, min_z, max_z, p_speckle,
+                      p_float, fb)
 
 
 @nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
-def apply_noise(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, seed: np.ndarray, gauss_tab: np.ndarray,
-                sigma_coef: float, p_drop: float, far_drop: float, min_z: float, max_z: float, p_speckle: float,
-                p_float: float, fb: float) -> None:  # pragma: no cover - compiled
-    """The D435 sensor model on a noise-free organized cloud, in place (rows v0..v1-1).
+def noise_row(out: np.ndarray, klass: np.ndarray, v: int, xn: np.ndarray, yn: np.ndarray, seed: np.ndarray,
+              gauss_tab: np.ndarray, sigma_coef: float, p_drop: float, far_drop: float, min_z: float, max_z: float,
+              p_speckle: float, p_float: float, fb: float) -> None:  # pragma: no cover - compiled
+    """The D435 sensor model on image row ``v`` of a noise-free organized cloud, in place.
 
-    Random numbers: a 32-bit murmur3 finaliser of the pixel index and the
-    frame's ``seed[0]`` (integer arithmetic only), normals from the shuffled
-    inverse-CDF table ``gauss_tab`` (4096 entries).  A pixel with depth ``z``
+    Random numbers: one 64-bit linear congruential stream per row, started
+    from a splitmix64 hash of the frame's ``seed[0]`` and the row (integer
+    arithmetic only; bits 40-63 for the dropout draw, 28-39 index the shuffled
+    inverse-CDF normal table ``gauss_tab`` of 4096 entries, 16-27 for the
+    artefact draw).  A pixel with depth ``z``
     drops with probability ``p_drop + far_drop (z / max_z)^2``; otherwise
     ``z += sigma_coef z^2 N(0, 1)`` along its ray; ``p_speckle`` of the pixels
     get a uniform random depth in [min_z, max_z]; ``p_float`` of the post
     pixels get a stereo mismatch of 8 to 24 px of disparity (``fb = f_x *
     baseline``), ``z' = fb / (fb / z + shift)``, so their depth floats in
-    front.  A depth below ``min_z`` after all this is dropped.
+    front.  A depth below ``min_z`` after all this is dropped.  Called on each
+    row right after it is ray-cast, while it is in the cache.
     """
     w = out.shape[1]
     nan = np.float32(np.nan)
     gmask = np.uint64(gauss_tab.shape[0] - 1)
-    s = seed[0] & _MASK32
     inv_max_z = 1.0 / max_z
     rare = p_speckle + p_float > 0.0
-    for v in range(v0, v1):
-        for u in range(w):
-            z = out[v, u, 2]
-            if z != z:
-                continue  # NaN: no depth already
-            # numba widens integer arithmetic to 64 bits: mask back to 32 after each multiply
-            x = (np.uint64(v * w + u) * _H1 + s) & _MASK32
-            x ^= x >> _R16
-            x = (x * _H2) & _MASK32
-            x ^= x >> _R13
-            x = (x * _H3) & _MASK32
-            x ^= x >> _R16
-            r1 = float(x >> _R8) * _U24
-            zf = z * inv_max_z
-            zn = z + sigma_coef * z * z * gauss_tab[x & gmask]
-            if rare:
-                y = ((x ^ s) * _H2) & _MASK32
-                y ^= y >> _R16
-                r2 = float(y >> _R8) * _U24
-                r3 = float(((y * _H3) & _MASK32) >> _R8) * _U24
-                if r2 < p_speckle:
-                    zn = min_z + (max_z - min_z) * r3
-                elif klass[v, u] == CLASS_POST and r2 < p_speckle + p_float:
-                    zn = fb / (fb / z + 8.0 + 16.0 * r3)
-            if r1 < p_drop + far_drop * zf * zf or zn < min_z:
-                out[v, u, 0] = nan
-                out[v, u, 1] = nan
-                out[v, u, 2] = nan
-            else:
-                scale = zn / z
-                out[v, u, 0] = np.float32(out[v, u, 0] * scale)
-                out[v, u, 1] = np.float32(out[v, u, 1] * scale)
-                out[v, u, 2] = np.float32(zn)
+    y_n = yn[v]
+    # one 64-bit LCG stream per row (Knuth's MMIX constants), started from a splitmix64 hash of (seed, row)
+    x = (seed[0] + np.uint64(v) * _G) * _M1
+    x = (x ^ (x >> _S30)) * _M2
+    state = x ^ (x >> _S31)
+    for u in range(w):
+        state = state * _LCG_A + _LCG_C
+        z = out[v, u, 2]
+        if z != z:
+            continue  # NaN: no depth already
+        r1 = float(state >> _S40) * _U24  # the high bits of an LCG are the good ones
+        zf = z * inv_max_z
+        zn = z + sigma_coef * z * z * gauss_tab[(state >> _S28) & gmask]
+        if rare:
+            r2 = float((state >> _S16) & _LOW12) * _U12
+            r3 = float((state * _LCG_A + _LCG_C) >> _S40) * _U24
+            if r2 < p_speckle:
+                zn = min_z + (max_z - min_z) * r3
+            elif klass[v, u] == CLASS_POST and r2 < p_speckle + p_float:
+                zn = fb / (fb / z + 8.0 + 16.0 * r3)
+        if r1 < p_drop + far_drop * zf * zf or zn < min_z:
+            out[v, u, 0] = nan
+            out[v, u, 1] = nan
+            out[v, u, 2] = nan
+        else:
+            out[v, u, 0] = np.float32(zn * xn[u])
+            out[v, u, 1] = np.float32(zn * y_n)
+            out[v, u, 2] = np.float32(zn)
 
 
 render_cloud = nb.njit(**_JIT)(_render_cloud)

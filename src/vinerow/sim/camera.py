@@ -266,18 +266,15 @@ class DepthCamera:
             p_drop = far = speckle = p_float = sigma = 0.0
         else:
             # one 64-bit seed per frame; every pixel hashes it with its index (no tables to stream)
-            seed = rng.integers(0, 2**32, size=1, dtype=np.uint64)
+            seed = rng.integers(0, 2**63, size=1, dtype=np.uint64)
             p_drop, speckle, p_float = cfg.dropout, cfg.speckle, cfg.post_float
             far = cfg.sunlight_far_dropout if cfg.sunlight else cfg.far_dropout
             sigma = cfg.sigma_coef_per_m
         kernel = _raycast.render_cloud_parallel if (self.parallel and self.level) else _raycast.render_cloud
         kernel(out, self._klass, v0, v1, px, py, pz, c, s, self.hbx, self.hby, self.slope, self.inv_hlen,
-               self.ground_t, self.xn,
-               self.yn, self.level, t_max, z_clip, segs, circles, world.texture, 1.0 / world.texture_cell_m,
-               self._hitbuf, self._counts, cfg.min_range_m, max_z)
-        if rng is not None:
-            _raycast.apply_noise(out, self._klass, v0, v1, seed, self._gauss, sigma, p_drop, far, cfg.min_range_m,
-                                 max_z, speckle, p_float, cfg.fx_px * cfg.baseline_m)
+               self.ground_t, self.xn, self.yn, self.level, t_max, z_clip, segs, circles, world.texture,
+               1.0 / world.texture_cell_m, self._hitbuf, self._counts, cfg.min_range_m, max_z, rng is not None, seed,
+               self._gauss, sigma, p_drop, far, speckle, p_float, cfg.fx_px * cfg.baseline_m)
         return out
 
     @property
