@@ -114,14 +114,25 @@ def sample_every(pts, bounds, stride, offset, out):  # type: ignore[no-untyped-d
 
 
 @_jit
-def shuffle_to_columns(sample, n, seed, xs, ys, zs):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Fisher-Yates shuffle of the first ``n`` sample rows into three float32 columns (SIMD-friendly)."""
+def shuffle_to_columns(sample, n, seed, xs, ys, zs, center):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Fisher-Yates shuffle of the first ``n`` sample rows into three float32 columns (SIMD-friendly).
+
+    Also writes the sample mean (float64) into ``center``: the point the moments are taken about.
+    """
     state = np.empty(1, np.uint64)
     state[0] = np.uint64(seed) | np.uint64(1)
+    mx = my = mz = 0.0
     for i in range(n):
         xs[i] = sample[i, 0]
         ys[i] = sample[i, 1]
         zs[i] = sample[i, 2]
+        mx += xs[i]
+        my += ys[i]
+        mz += zs[i]
+    if n > 0:
+        center[0] = mx / n
+        center[1] = my / n
+        center[2] = mz / n
     for i in range(n - 1, 0, -1):
         j = _below(state, i + 1)
         xs[i], xs[j] = xs[j], xs[i]

@@ -130,7 +130,8 @@ def fit_plane(
     xs = np.empty(m, np.float32)
     ys = np.empty(m, np.float32)
     zs = np.empty(m, np.float32)
-    k.shuffle_to_columns(buf, m, int(seeds[1]), xs, ys, zs)
+    center = np.zeros(3)
+    k.shuffle_to_columns(buf, m, int(seeds[1]), xs, ys, zs, center)
 
     # 2. RANSAC on the sample
     ref: NDArray[np.float64] | None = None
@@ -162,7 +163,6 @@ def fit_plane(
                 f"{config.reference_normal} (or all points are collinear or coincident)"
             )
         raise PlaneNotFound(f"all {m} sampled points are collinear or coincident: they define no plane")
-    center = np.array([xs.mean(dtype=np.float64), ys.mean(dtype=np.float64), zs.mean(dtype=np.float64)])
     t = float(config.threshold_m)
 
     # 3. refine on the sample, then full passes: inliers of the hypothesis, refit, recount
