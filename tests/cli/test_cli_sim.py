@@ -86,3 +86,14 @@ def test_compare_small(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert "tracking" in captured.out
     assert (tmp_path / "compare.png").is_file()
     assert main(["compare", "--scenarios", "block"]) == 2
+
+
+def test_sim_collision_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    d = world_to_json(World.from_spec(block_spec(seed=1, rows=2, length_m=4.0)))
+    d["follow"]["distance_m"] = 0.2  # base_link 0.2 m from the face: the chassis is in the canopy
+    p = tmp_path / "tight.json"
+    p.write_text(json.dumps(d))
+    assert main(["sim", "--world", str(p), "--json", "--max-time", "2"]) == 1
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["collisions"] == 1
+    assert metrics["end_reason"] == "collision"

@@ -198,7 +198,7 @@ def figure_timeline(result: SimResult, path: Path) -> None:
     ax.set_title("Action timeline")
     ax.legend(fontsize=7, ncol=6, loc="upper center", bbox_to_anchor=(0.5, -0.35))
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
