@@ -179,3 +179,13 @@ def test_tilted_mount_still_sees_the_wall() -> None:
 def test_bad_camera_config(kwargs: dict[str, float]) -> None:
     with pytest.raises(ConfigError):
         CameraConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_long_face_segments_are_not_culled() -> None:
+    # stations 5 m apart: the face segment in front of the camera has both ends far away
+    spec = block_spec(seed=0, rows=1, length_m=20.0, canopy=CanopySpec(thickness_m=(0.4, 0.4), bottom_m=(0.3, 0.3),
+                                                                       top_m=(2.5, 2.5), porosity=0.0, relief_m=0.0,
+                                                                       station_m=5.0))
+    w = World.from_spec(type(spec)(**{**spec.__dict__, "posts": NO_POSTS}))
+    cloud = DepthCamera(crop=CropHint()).render(w, Pose2D(12.5, 0.8, 0.0))
+    assert np.allclose(cloud[200:280, 300:340, 2], 0.31, atol=1e-4)

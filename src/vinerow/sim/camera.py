@@ -143,7 +143,10 @@ def cull(segs: FloatArray, circles: FloatArray, px: float, py: float, reach_m: f
         db = bx * axis_x + by * axis_y
         la = -ax * axis_y + ay * axis_x
         lb = -bx * axis_y + by * axis_x
-        near = np.minimum(np.hypot(ax, ay), np.hypot(bx, by)) < reach_m + 0.5
+        # distance from the camera to each segment (not just its ends: segments may be long)
+        ex, ey = bx - ax, by - ay
+        u = np.clip(-(ax * ex + ay * ey) / np.maximum(ex * ex + ey * ey, 1e-18), 0.0, 1.0)
+        near = np.hypot(ax + u * ex, ay + u * ey) < reach_m + 0.05
         front = (da > 0) | (db > 0)
         # both ends outside the same side of the horizontal FOV wedge
         outside = ((la > half_width * np.maximum(da, 0) + 0.3) & (lb > half_width * np.maximum(db, 0) + 0.3)) | (

@@ -224,7 +224,7 @@ def run_closed_loop(
     still_since: float | None = None
     mission_done = False
     last_decision = ""
-    soil_at = _soil_lookup(world)
+    soil_at = soil_lookup(world)
     end_s = float(face.s_m[-1])
     cloud = np.empty((config.camera.height_px, config.camera.width_px, 3), dtype=np.float32)
     timings = {"render_s": 0.0, "pipeline_s": 0.0, "vehicle_s": 0.0, "frames": 0}
@@ -324,7 +324,7 @@ def run_closed_loop(
     return result
 
 
-def _soil_lookup(world: World) -> Callable[[float, float], Any] | None:
+def soil_lookup(world: World) -> Callable[[float, float], Any] | None:
     """``soil_at(x, y)`` for SimRobot: a terramechanics Soil, or None on firm (rigid) ground."""
     spec = world.spec
     names = {spec.soil, *(r.soil for r in spec.soil_regions)}
@@ -338,6 +338,9 @@ def _soil_lookup(world: World) -> Callable[[float, float], Any] | None:
         return soils[world.soil_at(x_m, y_m)]
 
     return soil_at
+
+
+_soil_lookup = soil_lookup  # the name vinerow.ros.sim_node imports
 
 
 def _result(world: World, rec: _Recorder, collisions: list[dict[str, Any]], end_reason: str, sim_time: float,
