@@ -184,3 +184,17 @@ def test_shipped_example_world_loads() -> None:
     assert len(w.faces) == 6
     assert w.soil_at(15.0, 1.0) == "sandy loam"
     assert not w.face(0, "left").present.all()  # the gap
+
+
+def test_end_posts_can_be_left_out() -> None:
+    from dataclasses import replace
+
+    from vinerow.sim.world import PostSpec
+
+    w = World.from_spec(replace(block_spec(seed=0, rows=1, length_m=20.0), posts=PostSpec(end_posts=False)))
+    posts = w.posts[w.posts[:, 2] >= 0.04 - 1e-9]
+    assert sorted(np.round(posts[:, 0], 6)) == [5.0, 10.0, 15.0]
+    d = _good()
+    d["posts"]["end_posts"] = "no"
+    with pytest.raises(InvalidWorld, match="posts.end_posts"):
+        spec_from_dict(d)

@@ -64,6 +64,7 @@ class PostSpec:
     height_m: float = 2.1
     vine_spacing_m: float = 1.0  # trunks every metre; 0 for none
     trunk_radius_m: float = 0.03
+    end_posts: bool = True  # posts at both row ends (False: only the inner ones, at multiples of spacing_m)
 
 
 @dataclass(frozen=True)
@@ -251,6 +252,8 @@ class World:
             faces.append(Face(r, "right", right, s, -normal, thick, bottom, top, present.copy()))
             p = spec.posts
             for sp in np.arange(0.0, s[-1] + 1e-9, p.spacing_m):
+                if not p.end_posts and (sp < 1e-9 or sp > s[-1] - 1e-9):
+                    continue
                 x, y = np.interp(sp, s, cl[:, 0]), np.interp(sp, s, cl[:, 1])
                 posts.append((float(x), float(y), p.radius_m, p.height_m))
             if p.vine_spacing_m > 0:
@@ -507,8 +510,12 @@ def spec_from_dict(obj: Any) -> WorldSpec:
     )
     dp = PostSpec()
     p = _section(obj, "posts")
+    end_posts = p.get("end_posts", dp.end_posts)
+    if not isinstance(end_posts, bool):
+        raise InvalidWorld(f"posts.end_posts must be true or false, got {end_posts!r}")
     posts = PostSpec(**{k: _num(p.get(k, getattr(dp, k)), f"posts.{k}") for k in
-                        ("spacing_m", "radius_m", "height_m", "vine_spacing_m", "trunk_radius_m")})
+                        ("spacing_m", "radius_m", "height_m", "vine_spacing_m", "trunk_radius_m")},
+                     end_posts=end_posts)
     g = _section(obj, "ground")
     soil = g.get("soil", "firm")
     if not isinstance(soil, str):
@@ -577,6 +584,7 @@ def spec_to_dict(spec: WorldSpec) -> dict[str, Any]:
             "height_m": p.height_m,
             "vine_spacing_m": p.vine_spacing_m,
             "trunk_radius_m": p.trunk_radius_m,
+            "end_posts": p.end_posts,
         },
         "ground": {
             "soil": spec.soil,
