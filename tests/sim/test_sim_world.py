@@ -196,5 +196,5 @@ def test_end_posts_can_be_left_out() -> None:
     assert sorted(np.round(posts[:, 0], 6)) == [5.0, 10.0, 15.0]
     d = _good()
     d["posts"]["end_posts"] = "no"
-    with pytest.raises(InvalidWorld, match="posts.end_posts"):
+    with pytest.raises(InvalidWorld, match=r"posts\.end_posts"):
         spec_from_dict(d)
