@@ -244,7 +244,7 @@ def test_real_wheel_soil_model_and_impassable_soil() -> None:
     from vinerow.terramechanics.soils import get_soil
 
     loam = get_soil("sandy loam")
-    r = SimRobot()
+    r = SimRobot(SimRobotConfig(soil_model="kinematic"))  # r omega (1 - s): the exact relation below
     s = r.state
     for _ in range(50):
         s = r.step(DriveCommand(M.TWO_WD, 0.5), 0.02, lambda x, y: loam)

@@ -13,14 +13,26 @@ and a time step and returns the new :class:`RobotState` (ground truth):
    the Ackermann linkage) moves towards the command at ``steer_rate_radps``.
 3. The motor controller spins each wheel at the rim speed that realises the
    command exactly at the steering angle reached
-   (:func:`vinerow.vehicle.kinematics.wheel_commands`, at the step's mean speed).  On soil, each wheel's ground speed is
-   ``r omega (1 - slip)`` with the slip of the wheel-soil model at that
-   wheel's position; the body twist is the least-squares fit of the four
-   wheel ground velocities along their *actual* angles
-   (:func:`~vinerow.vehicle.kinematics.fit_twist`), so unequal slip or wheels
-   still steering make the robot drift as a real one does.  A soil that
-   cannot carry the wheel (``SoilError``) leaves it stuck: slip 1, sunk to
-   the axle.  Slips are cached per (soil, wheel load).
+   (:func:`vinerow.vehicle.kinematics.wheel_commands`, at the step's mean speed).
+   On firm ground the body moves with that twist.  On soil (``soil_at``
+   gives a ``Soil`` under a wheel) the default ``soil_model="force"`` solves
+   the body twist where the four wheels' Wong-Reece forces (drawbar pull,
+   lateral shear and bulldozing, at each wheel's *realised* slip and slip
+   angle) balance the body's inertia (:mod:`vinerow.sim.wheel_soil`): each
+   wheel's ``wheel_slip`` is then ``1 - v_i / (r omega_i)`` of its own
+   contact velocity, its torque and sinkage those of the model there.  A
+   wheel on a soil that cannot carry it is sunk to the axle and held (stuck).
+   ``soil_model="kinematic"`` (and any custom ``slip_model``) is the older
+   model: each wheel's ground speed is ``r omega (1 - slip)`` with the
+   equilibrium slip of its soil, the twist the least-squares fit of the four
+   (:func:`~vinerow.vehicle.kinematics.fit_twist`); ``wheel_slip`` is that
+   model slip, ``realised_slip`` what the fitted body actually does at each
+   wheel.  Slips are cached per (soil, wheel load) there.
+   ``traction="redistribute"`` is a traction controller on the speed-driven
+   wheels: the rim speeds are re-split by the previous step's measured slips
+   (:func:`vinerow.terramechanics.traction.redistribute_by_slip` applied to
+   speeds, mean kept), so a wheel slipping above ``traction_target_slip``
+   is slowed and the others speed up.
 4. The pose integrates that twist exactly (circular arc over the step).
 5. Encoders count ``ticks_per_turn`` per wheel revolution, up when the wheel
    rolls forward, floored to whole ticks (quantisation), optionally with a
@@ -75,6 +87,13 @@ class SimRobotConfig:
     encoder_start_ticks: tuple[int, int, int, int] = (0, 0, 0, 0)  # RL, RR, FR, FL counter values at start
     counter_bits: int = 32  # the counters wrap as signed int32 like the real ones
     slip_cache_size: int = 4096  # entries of the (soil, load) -> (slip, sinkage) cache
+    soil_model: str = "force"  # "force": twist from the wheel-soil force balance; "kinematic": r omega (1 - s)
+    wheel_loads_n: tuple[float, float, float, float] | None = None  # RL, RR, FR, FL; None: m g / 4 each
+    yaw_inertia_kg_m2: float = 0.0  # 0: a uniform box of wheelbase + 2 r by track + b
+    tow_resistance_n: float = 0.0  # a towed implement's drag along -x while moving forward (N)
+    traction: str = "none"  # "none" | "redistribute" (slip-aware rim speeds)
+    traction_target_slip: float = 0.2
+    traction_softness: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("mode_change_s", "encoder_noise_ticks"):
@@ -91,6 +110,27 @@ class SimRobotConfig:
             raise ConfigError(f"SimRobotConfig.counter_bits must be 16, 24, 32 or 64, got {self.counter_bits!r}")
         if self.slip_cache_size < 0:
             raise ConfigError("SimRobotConfig.slip_cache_size must be >= 0")
+        if self.soil_model not in ("force", "kinematic"):
+            raise ConfigError(f"SimRobotConfig.soil_model must be 'force' or 'kinematic', got {self.soil_model!r}")
+        if self.traction not in ("none", "redistribute"):
+            raise ConfigError(f"SimRobotConfig.traction must be 'none' or 'redistribute', got {self.traction!r}")
+        if self.wheel_loads_n is not None and (
+            len(self.wheel_loads_n) != 4 or not all(math.isfinite(w) and w > 0 for w in self.wheel_loads_n)
+        ):
+            raise ConfigError(f"SimRobotConfig.wheel_loads_n needs four positive loads, got {self.wheel_loads_n!r}")
+        for name in ("yaw_inertia_kg_m2", "tow_resistance_n"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"SimRobotConfig.{name} must be >= 0, got {value!r}")
+        if not (0.0 < self.traction_target_slip < 1.0 and self.traction_softness > 0.0):
+            raise ConfigError("SimRobotConfig.traction_target_slip must be in (0, 1) and traction_softness > 0")
+
+    def loads_n(self) -> tuple[float, float, float, float]:
+        """Static wheel loads RL, RR, FR, FL."""
+        if self.wheel_loads_n is not None:
+            return self.wheel_loads_n
+        w = self.geometry.mass_kg * GRAVITY_M_S2 / 4.0
+        return (w, w, w, w)
 
 
 @dataclass(frozen=True)
@@ -111,6 +151,14 @@ class RobotState:
     sinkage_m: FloatArray  # (4,)
     speed_mps: float = 0.0  # the drive speed (DriveCommand.speed_mps units) reached
     steer_rad: float = 0.0  # steering angle reached (2wd / 4wd, inner front wheel; the command runs ahead)
+    # wheel-soil truth (order RL, RR, FR, FL); zeros on firm ground
+    realised_slip: FloatArray = field(default_factory=lambda: np.zeros(4))  # 1 - v_i/(r omega_i), contact velocity
+    slip_angle_rad: FloatArray = field(default_factory=lambda: np.zeros(4))
+    wheel_torque_nm: FloatArray = field(default_factory=lambda: np.zeros(4))  # motor torque = soil resistance
+    wheel_loads_n: FloatArray = field(default_factory=lambda: np.zeros(4))
+    stuck: tuple[bool, bool, bool, bool] = (False, False, False, False)  # the soil cannot carry the wheel
+    drive_power_w: float = 0.0  # sum of torque x wheel spin over the last step
+    energy_j: float = 0.0  # drive energy since the start
 
     @property
     def settled_mode(self) -> SteeringMode | None:
@@ -175,6 +223,15 @@ class SimRobot:
         self._spin = np.zeros(4)
         self._slip = np.zeros(4)
         self._sink = np.zeros(4)
+        self._real_slip = np.zeros(4)
+        self._beta = np.zeros(4)
+        self._torque = np.zeros(4)
+        self._stuck = (False, False, False, False)
+        self._power = 0.0
+        self._energy = 0.0
+        self._loads = np.array(config.loads_n(), dtype=np.float64)
+        self.tow_resistance_n = config.tow_resistance_n  # may be changed between steps (load phases)
+        self._solver: Any = None
         self._state = self._make_state()
 
     @property
@@ -256,12 +313,35 @@ class SimRobot:
         self._twist = (0.0, 0.0, 0.0)
         self._spin = np.zeros(4)
         self._slip, self._sink = self._soil(soil_at, np.zeros(4))
+        self._real_slip = np.zeros(4)
+        self._beta = np.zeros(4)
+        self._torque = np.zeros(4)
+        self._power = 0.0
 
     def _move(self, speed_mps: float, dt_s: float, soil_at: SoilAt | None) -> None:
         _, rim = wheel_commands(DriveCommand(self._mode, speed_mps, self._steer), self._g)
-        slip, sink = self._soil(soil_at, rim)
-        ground = rim * (1.0 - slip)
-        vx, vy, wz = fit_twist(self._angles, ground, self._g)
+        if self.config.traction == "redistribute" and np.any(self._slip > 0.0):
+            rim = self._traction(rim)
+        soils = self._soils_under(soil_at)
+        if soils is None:
+            vx, vy, wz = fit_twist(self._angles, rim, self._g)  # firm ground: the command exactly
+            slip = sink = np.zeros(4)
+            self._real_slip, self._beta, self._torque, self._power = np.zeros(4), np.zeros(4), np.zeros(4), 0.0
+            self._stuck = (False, False, False, False)
+        elif self.config.soil_model == "force" and self._slip_model is None:
+            sol = self._force_solver().solve(soils, rim, self._angles, self._twist, dt_s, self._external())
+            vx, vy, wz = sol.twist
+            slip, sink = sol.slip, sol.sinkage_m
+            self._real_slip, self._beta, self._torque = sol.slip.copy(), sol.slip_angle_rad, sol.torque_nm
+            self._stuck = (bool(sol.stuck[0]), bool(sol.stuck[1]), bool(sol.stuck[2]), bool(sol.stuck[3]))
+            self._power = float(np.sum(sol.torque_nm * rim)) / self._g.wheel_radius_m
+        else:
+            slip, sink = self._soil(soil_at, rim)
+            ground = rim * (1.0 - slip)
+            vx, vy, wz = fit_twist(self._angles, ground, self._g)
+            self._real_slip = self._realised(rim, (vx, vy, wz))
+            self._stuck = (False, False, False, False)
+        self._energy += self._power * dt_s
         # exact arc for a constant twist over the step
         dth = wz * dt_s
         tx, ty = vx * dt_s, vy * dt_s
@@ -279,18 +359,66 @@ class SimRobot:
         self._ticks_f += rim * dt_s * self._ticks_per_m
         self._slip, self._sink = slip, sink
 
+    def _traction(self, rim: FloatArray) -> FloatArray:
+        """Slip-aware rim speeds: the slipping wheels slowed, the others sped up, the mean kept."""
+        from vinerow.terramechanics.traction import redistribute_by_slip
+
+        total = float(np.sum(np.abs(rim)))
+        if total <= 0.0:
+            return rim
+        cfg = self.config
+        share = redistribute_by_slip(1.0, self._slip, target_slip=cfg.traction_target_slip,
+                                     softness=cfg.traction_softness)
+        base = np.abs(rim) / total
+        weights = base * share * 4.0
+        weights = weights / max(float(np.sum(weights)), 1e-12)
+        out: FloatArray = np.sign(rim) * weights * total
+        return out
+
+    def _soils_under(self, soil_at: SoilAt | None) -> list[Soil | None] | None:
+        if soil_at is None:
+            return None
+        c, s = math.cos(self._th), math.sin(self._th)
+        soils = [soil_at(self._x + c * px - s * py, self._y + s * px + c * py) for px, py in self._pos]
+        return None if all(x is None for x in soils) else soils
+
+    def _force_solver(self) -> Any:
+        if self._solver is None:
+            from vinerow.sim.wheel_soil import WheelSoilSolver
+
+            g = self._g
+            inertia = self.config.yaw_inertia_kg_m2
+            if inertia <= 0.0:
+                length, width = g.wheelbase_m + 2.0 * g.wheel_radius_m, g.track_m + g.wheel_width_m
+                inertia = g.mass_kg * (length**2 + width**2) / 12.0
+            self._solver = WheelSoilSolver(g.wheel_radius_m, g.wheel_width_m, self._loads, self._pos, g.mass_kg,
+                                           inertia)
+        return self._solver
+
+    def _external(self) -> tuple[float, float, float]:
+        drag = self.tow_resistance_n
+        if drag <= 0.0:
+            return (0.0, 0.0, 0.0)
+        vx = self._twist[0]
+        scale = max(-1.0, min(1.0, vx / 0.02))  # fades in like the wheel forces: nothing at rest
+        return (-drag * scale, 0.0, 0.0)
+
+    def _realised(self, rim: FloatArray, twist: tuple[float, float, float]) -> FloatArray:
+        from vinerow.sim.wheel_soil import realised_slip
+
+        return realised_slip(rim, self._angles, self._pos, twist)
+
     def _soil(self, soil_at: SoilAt | None, rim: FloatArray) -> tuple[FloatArray, FloatArray]:
         slip = np.zeros(4)
         sink = np.zeros(4)
         if soil_at is None:
             return slip, sink
         c, s = math.cos(self._th), math.sin(self._th)
-        load = self._g.mass_kg * GRAVITY_M_S2 / 4.0
         for i, (px, py) in enumerate(self._pos):
             soil = soil_at(self._x + c * px - s * py, self._y + s * px + c * py)
             if soil is None:
                 continue
-            wheel_slip, wheel_sink = self._slip_of(soil, load)
+            wheel_slip, wheel_sink = self._slip_of(soil, float(self._loads[i]))
             slip[i] = wheel_slip if rim[i] != 0.0 else 0.0
             sink[i] = wheel_sink
         return slip, sink
@@ -348,4 +476,11 @@ class SimRobot:
             sinkage_m=self._sink.copy(),
             speed_mps=self._speed,
             steer_rad=self._steer,
+            realised_slip=self._real_slip.copy(),
+            slip_angle_rad=np.array(self._beta, dtype=np.float64),
+            wheel_torque_nm=np.array(self._torque, dtype=np.float64),
+            wheel_loads_n=self._loads.copy(),
+            stuck=self._stuck,
+            drive_power_w=self._power,
+            energy_j=self._energy,
         )
