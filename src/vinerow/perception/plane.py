@@ -35,7 +35,7 @@ from vinerow.records import Plane
 
 SAMPLE_SIZE = 4096  # RANSAC sample (points); docs/perception.md: accuracy vs time
 PREEMPT_BLOCK = 64  # RANSAC scores a hypothesis on the sample in blocks of this many points ...
-PREEMPT_SIGMA = 2.5  # ... and drops it when its running count is this many sigmas below the best's
+PREEMPT_SIGMA = 2.0  # ... and drops it when its running count is this many sigmas below the best's
 MIN_SAMPLE = 1024  # below this the strided sample is redrawn from an exact count of the usable points
 _COLLINEAR_Q = 1e-10  # about lambda_mid / lambda_max of the inliers' covariance below this: a line, not a plane
 
