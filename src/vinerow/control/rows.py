@@ -225,20 +225,31 @@ class TurnConfig:
     speed_mps: float = 0.4  # forward speed along the turn path
     mode: str = "2wd"  # steering mode of the turn: "2wd" (no mode change) or "4wd" (tighter, costs a change)
     turn_radius_factor: float = 1.1  # path radius / smallest radius the steering allows
-    lookahead_m: float = 0.7  # pure pursuit look-ahead distance
+    follower: str = "feedforward"  # "feedforward" (path curvature + error feedback) or "pure_pursuit"
+    preview_s: float = 0.5  # feedforward: path curvature taken this far ahead (steering swing, 10 Hz tick)
+    k_psi_per_m: float = 2.5  # feedforward: heading gain on curvature
+    k_e_per_m: float = 1.0  # feedforward: lateral error -> reference heading
+    lookahead_m: float = 0.7  # pure pursuit look-ahead distance (and the nearest-sample search window)
     entry_length_m: float = 0.5  # the path ends this far before the next side's start (in the headland)
     handover_m: float = 0.3  # hand over to tracking when this close to the path end and the face is seen
+    handover_heading_deg: float = 15.0  # ... and the seen face is within this angle (not a row end or a post)
+    handover_distance_m: float = 0.4  # ... and within this of the set distance
     wheelbase_m: float = 0.75  # config.RobotGeometry.wheelbase_m (B.6)
     track_m: float = 0.58  # config.RobotGeometry.track_m (B.6)
     steering_angle_deg: float = 30.0  # config.RobotGeometry.steering_angle_deg (B.6)
 
     def __post_init__(self) -> None:
-        for name in ("speed_mps", "lookahead_m", "entry_length_m", "wheelbase_m", "track_m", "handover_m"):
+        for name in ("speed_mps", "lookahead_m", "entry_length_m", "wheelbase_m", "track_m", "handover_m",
+                     "k_psi_per_m", "k_e_per_m", "handover_heading_deg", "handover_distance_m"):
             _finite_positive(getattr(self, name), f"TurnConfig.{name}")
         if not (math.isfinite(self.turn_radius_factor) and self.turn_radius_factor >= 1.0):
             raise ConfigError(f"TurnConfig.turn_radius_factor must be >= 1, got {self.turn_radius_factor!r}")
         if self.mode not in ("2wd", "4wd"):
             raise ConfigError(f"TurnConfig.mode must be '2wd' or '4wd', got {self.mode!r}")
+        if self.follower not in ("feedforward", "pure_pursuit"):
+            raise ConfigError(f"TurnConfig.follower must be 'feedforward' or 'pure_pursuit', got {self.follower!r}")
+        if not (math.isfinite(self.preview_s) and self.preview_s >= 0):
+            raise ConfigError(f"TurnConfig.preview_s must be >= 0, got {self.preview_s!r}")
         if not 0 < self.steering_angle_deg < 90:
             raise ConfigError("TurnConfig.steering_angle_deg must be in (0, 90)")
 
@@ -252,7 +263,16 @@ class TurnConfig:
 
 
 class PathFollower:
-    """Pure pursuit (Coulter 1992) on a sampled path, with odometry poses."""
+    """Follows a sampled path with odometry poses.
+
+    ``follower="feedforward"`` (default): the path's own curvature, previewed
+    ``preview_s`` ahead (the vehicle needs time to swing its wheels from one
+    lock to the other), plus the tracking controller's law on the path-frame
+    errors: ``kappa = kappa_path(s + v preview) + k_psi (sin(psi_ref) - sin(psi))``,
+    ``psi_ref = -atan(k_e e)``.  ``"pure_pursuit"``: an arc through the point
+    ``lookahead_m`` ahead on the path (Coulter 1992; cuts corners, about 9 deg
+    of heading error at the end of a bulb turn).
+    """
 
     def __init__(self, path: Path, config: TurnConfig) -> None:
         self.path = path
@@ -264,8 +284,17 @@ class PathFollower:
     def remaining_m(self) -> float:
         return float(self._s[-1] - self._s[self._i])
 
+    def errors(self, pose: Pose2D) -> tuple[float, float]:
+        """Lateral (m, + = left of the path) and heading (rad) error at the nearest sample."""
+        p = self.path.points[self._i]
+        dx, dy = pose.x_m - p[0], pose.y_m - p[1]
+        e = -dx * math.sin(p[2]) + dy * math.cos(p[2])
+        psi = (pose.yaw_rad - p[2] + math.pi) % TWO_PI - math.pi
+        return e, psi
+
     def step(self, pose: Pose2D, speed_mps: float | None = None) -> VelocityCommand:
         c = self.config
+        v = speed_mps if speed_mps is not None else c.speed_mps
         pts = self.path.points
         # nearest sample, searching forward only (a path may cross itself in a loop)
         window = max(2, int(2.0 * c.lookahead_m / max(1e-3, float(self._s[-1]) / max(1, len(pts) - 1))))
@@ -273,6 +302,16 @@ class PathFollower:
         seg = pts[self._i:hi]
         d2 = (seg[:, 0] - pose.x_m) ** 2 + (seg[:, 1] - pose.y_m) ** 2
         self._i += int(np.argmin(d2))
+        if c.follower == "feedforward":
+            e, psi = self.errors(pose)
+            j = int(np.searchsorted(self._s, self._s[self._i] + v * c.preview_s))
+            kappa_ff = float(pts[j, 3]) if j < len(pts) else 0.0
+            approach = math.radians(30.0)
+            psi_ref = -max(-approach, min(approach, math.atan(c.k_e_per_m * e)))
+            kappa = kappa_ff + c.k_psi_per_m * (math.sin(psi_ref) - math.sin(psi))
+            k_max = c.max_curvature_per_m
+            kappa = max(-k_max, min(k_max, kappa))
+            return VelocityCommand(vx_mps=v, vy_mps=0.0, wz_radps=v * kappa)
         target_s = self._s[self._i] + c.lookahead_m
         j = int(np.searchsorted(self._s, target_s))
         if j < len(pts):
@@ -281,7 +320,7 @@ class PathFollower:
             over = target_s - self._s[-1]
             tx = pts[-1, 0] + over * math.cos(pts[-1, 2])
             ty = pts[-1, 1] + over * math.sin(pts[-1, 2])
-        return pure_pursuit(pose, tx, ty, speed_mps if speed_mps is not None else c.speed_mps, c.max_curvature_per_m)
+        return pure_pursuit(pose, tx, ty, v, c.max_curvature_per_m)
 
 
 def pure_pursuit(
@@ -307,7 +346,9 @@ class RowEndConfig:
 
     max_gap_m: float = 3.0  # issue 5: gaps of missing vines up to 3 m are never an end
     margin_m: float = 0.5  # plus this, for odometry error and frames lost at the gap edges
-    end_offset_m: float = 0.0  # added to the last measured position along the row (calibrate in the simulator)
+    # added to the last measured position along the row: the camera still sees the canopy behind it after the end;
+    # calibrated in the simulator (block scenario, seed 0: the 8 ends were found 0.18 m late on average)
+    end_offset_m: float = -0.18
     # map-aided early end: the canopy gone for min_blind_m within expected_end_tolerance_m of the side's known end
     expected_end_tolerance_m: float | None = 1.0  # None: camera and distance only
     min_blind_m: float = 1.0
@@ -443,6 +484,19 @@ class Mission:
             return bool(estimate.measured)
         return wall is not None
 
+    def _face_seen(self, estimate: RowEstimate | None, wall: WallMeasurement | None, side: RowSide) -> bool:
+        """A measurement that looks like the next side's face: near the set distance, nearly parallel."""
+        if not self._measured(estimate, wall):
+            return False
+        if estimate is not None:
+            d, h = estimate.distance_m, estimate.heading_deg
+        elif wall is not None:
+            d, h = wall.distance_m, wall.heading_deg
+        else:
+            return False
+        t = self.config.turn
+        return abs(h) < t.handover_heading_deg and abs(d - side.distance_m) < t.handover_distance_m
+
     def step(
         self, estimate: RowEstimate | None, wall: WallMeasurement | None, pose: Pose2D, stamp_s: float
     ) -> MissionOutput:
@@ -460,10 +514,11 @@ class Mission:
         i = self.side_index
         assert i is not None
         measured = self._measured(estimate, wall)
+        face = self._face_seen(estimate, wall, side)
         if self.phase == "turn":
             assert self._follower is not None
             fol = self._follower
-            if fol.remaining_m <= self.config.turn.handover_m and measured:
+            if fol.remaining_m <= self.config.turn.handover_m and face:
                 return self._begin_follow(estimate, wall, pose, stamp_s, "turn done, face seen")
             if fol.remaining_m <= 1e-6:
                 self.phase = "enter"
@@ -474,7 +529,7 @@ class Mission:
                                  f"{fol.remaining_m:.2f} m to go", "turn")
         if self.phase == "enter":
             self._enter_m += moved
-            if measured:
+            if face:
                 return self._begin_follow(estimate, wall, pose, stamp_s, "face seen")
             limit = self.config.turn.entry_length_m + self.config.tracking.safety.max_blind_distance_m
             if self._enter_m > limit:
