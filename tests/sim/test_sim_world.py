@@ -120,6 +120,7 @@ def test_curved_rows_are_curved_and_gently() -> None:
         (lambda d: d["rows"][0].__setitem__("centerline", [[0, 0], [10, 0], [10, 5], [5, -5]]),
          "rows[0].centerline crosses itself"),
         (lambda d: d["rows"][0].__setitem__("centerline", [[0, 0], [30, 10]]), "cross"),
+        (lambda d: d["rows"][1].__setitem__("centerline", [[0, 0.4], [30, 0.4]]), "canopies would overlap"),
         (lambda d: d["ground"].__setitem__("soil", "moon dust"), "ground.soil"),
         (lambda d: d["ground"].__setitem__("soil_regions", [{"soil": "cheese", "polygon": [[0, 0], [1, 0], [1, 1]]}]),
          "ground.soil_regions[0].soil"),

@@ -138,6 +138,25 @@ def polylines_cross(a: FloatArray, b: FloatArray) -> bool:
     return False
 
 
+def _point_polyline_distance(p: FloatArray, line: FloatArray) -> FloatArray:
+    """Distance of each point (N, 2) to a polyline (M, 2)."""
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    len2 = np.maximum(np.sum(ab * ab, axis=1), 1e-18)
+    u = np.clip(((p[:, None, 0] - a[:, 0]) * ab[:, 0] + (p[:, None, 1] - a[:, 1]) * ab[:, 1]) / len2, 0.0, 1.0)
+    dx = p[:, None, 0] - (a[:, 0] + u * ab[:, 0])
+    dy = p[:, None, 1] - (a[:, 1] + u * ab[:, 1])
+    return np.asarray(np.sqrt(dx * dx + dy * dy).min(axis=1))
+
+
+def _min_distance(a: FloatArray, b: FloatArray, step_m: float = 0.25) -> float:
+    """Smallest distance between two polylines (sampled every ``step_m``; exact at their vertices)."""
+    pa, _ = resample(a, step_m)
+    pb, _ = resample(b, step_m)
+    return float(min(_point_polyline_distance(np.vstack([pa, a]), b).min(),
+                     _point_polyline_distance(np.vstack([pb, b]), a).min()))
+
+
 def arc_length(points: FloatArray) -> FloatArray:
     seg = np.hypot(*np.diff(points, axis=0).T)
     return np.concatenate([[0.0], np.cumsum(seg)])
@@ -421,6 +440,10 @@ def validate_spec(spec: WorldSpec) -> None:
         for b in range(a + 1, len(lines)):
             if polylines_cross(lines[a], lines[b]):
                 raise InvalidWorld(f"rows[{a}].centerline and rows[{b}].centerline cross")
+            gap = _min_distance(lines[a], lines[b])
+            if gap < c.thickness_m[1]:
+                raise InvalidWorld(f"rows[{a}] and rows[{b}] are {gap:.2f} m apart, less than the canopy thickness "
+                                   f"(canopy.thickness_m max {c.thickness_m[1]:g} m): their canopies would overlap")
     f = spec.follow
     if not 0 <= f.row < len(spec.rows):
         raise InvalidWorld(f"follow.row must index a row (0..{len(spec.rows) - 1}), got {f.row!r}")
