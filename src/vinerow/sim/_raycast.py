@@ -130,6 +130,19 @@ def cast_2d(px: float, py: float, hx: float, hy: float, t_max: float, segs: np.n
     return n
 
 
+@nb.njit(**_JIT)  # type: ignore[misc,untyped-decorator]
+def texture_bases(hits: np.ndarray, row: int, n: int, th: int, tw: int, cell_inv: float) -> None:  # pragma: no cover
+    """Replace the along-row coordinate of each face hit by its flat texture index at height 0 (as a float).
+
+    The camera kernel then reads ``texture.ravel()[base + iv * tw]``: one
+    conversion per pixel instead of three.
+    """
+    for i in range(n):
+        if hits[i, 1, row] == KIND_FACE:
+            iu = int(hits[i, 2, row] * cell_inv) & (tw - 1)  # texture width is a power of two
+            hits[i, 2, row] = float(int(hits[i, 7, row]) * th * tw + iu)
+
+
 @nb.njit(inline="always", **_JIT)  # type: ignore[misc,untyped-decorator]
 def resolve(hits: np.ndarray, row: int, n: int, z0: float, k: float, texture: np.ndarray, cell_inv: float,
             t_ground: float) -> tuple[float, int]:  # pragma: no cover - compiled
@@ -194,12 +207,15 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
     th = texture.shape[1]
     tw = texture.shape[2]
     nan = np.float32(np.nan)
+    tex_flat = texture.reshape(texture.size)
+    z_hi = min(z_clip, max_z)
     if level:
         for u in nb.prange(w):
             bx = hbx[v0, u]
             by = hby[v0, u]
             counts[u] = cast_2d(px, py, cos_yaw * bx - sin_yaw * by, sin_yaw * bx + cos_yaw * by, t_max, segs,
                                 circles, hitbuf, u)
+            texture_bases(hitbuf, u, counts[u], th, tw, cell_inv)
     for v in nb.prange(h):
         if v < v0 or v >= v1:
             for u in range(w):
@@ -214,6 +230,7 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
                 by = hby[v, u]
                 counts[u] = cast_2d(px, py, cos_yaw * bx - sin_yaw * by, sin_yaw * bx + cos_yaw * by, t_max, segs,
                                     circles, hitbuf, u)
+                texture_bases(hitbuf, u, counts[u], th, tw, cell_inv)
         for u in range(w):
             n = counts[u]
             k = slope[v, u]
@@ -229,9 +246,8 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
                 if hitbuf[i, 1, u] == KIND_FACE:
                     if z < hitbuf[i, 3, u] or z > hitbuf[i, 4, u]:
                         continue
-                    iu = int(hitbuf[i, 2, u] * cell_inv) & (tw - 1)  # texture width is a power of two
                     iv = min(int(z * cell_inv), th - 1)
-                    d = texture[int(hitbuf[i, 7, u]), iv, iu]
+                    d = tex_flat[int(hitbuf[i, 2, u]) + iv * tw]  # field 2: flat texture index at height 0
                     if d >= hitbuf[i, 5, u]:
                         continue  # a hole through the whole canopy
                     t_hit = t + d * hitbuf[i, 6, u]  # 1 / cos(incidence), clamped at cos 0.25
@@ -246,7 +262,7 @@ def _render_cloud(out: np.ndarray, klass: np.ndarray, v0: int, v1: int, px: floa
                 t_hit = t_ground
                 cls = CLASS_GROUND
             zc = t_hit * inv_hlen[v, u]
-            ok = zc <= z_clip and min_z <= zc <= max_z
+            ok = min_z <= zc <= z_hi
             if not ok:
                 cls = CLASS_NONE
             klass[v, u] = cls
