@@ -31,8 +31,8 @@ _JIT: dict[str, Any] = {"cache": True, "nogil": True, "fastmath": {"contract", "
 _G = np.uint64(0x9E3779B97F4A7C15)  # splitmix64 (golden ratio increment and finaliser)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
-_LCG_A = np.uint64(6364136223846793005)  # Knuth's MMIX LCG
-_LCG_C = np.uint64(1442695040888963407)
+_S29 = np.uint64(29)
+_S32 = np.uint64(32)
 _S16 = np.uint64(16)
 _S28 = np.uint64(28)
 _S30 = np.uint64(30)
@@ -285,11 +285,11 @@ def noise_row(out: np.ndarray, klass: np.ndarray, v: int, xn: np.ndarray, yn: np
               p_speckle: float, p_float: float, fb: float) -> None:  # pragma: no cover - compiled
     """The D435 sensor model on image row ``v`` of a noise-free organized cloud, in place.
 
-    Random numbers: one 64-bit linear congruential stream per row, started
-    from a splitmix64 hash of the frame's ``seed[0]`` and the row (integer
-    arithmetic only; bits 40-63 for the dropout draw, 28-39 index the shuffled
-    inverse-CDF normal table ``gauss_tab`` of 4096 entries, 16-27 for the
-    artefact draw).  A pixel with depth ``z``
+    Random numbers: per pixel, a two-multiply 64-bit mix of the row's base (a
+    splitmix64 hash of the frame's ``seed[0]`` and the row) plus the column
+    (integer arithmetic only; bits 40-63 for the dropout draw, 28-39 index the
+    shuffled inverse-CDF normal table ``gauss_tab`` of 4096 entries, 16-27 for
+    the artefact draw).  A pixel with depth ``z``
     drops with probability ``p_drop + far_drop (z / max_z)^2``; otherwise
     ``z += sigma_coef z^2 N(0, 1)`` along its ray; ``p_speckle`` of the pixels
     get a uniform random depth in [min_z, max_z]; ``p_float`` of the post
@@ -304,21 +304,25 @@ def noise_row(out: np.ndarray, klass: np.ndarray, v: int, xn: np.ndarray, yn: np
     inv_max_z = 1.0 / max_z
     rare = p_speckle + p_float > 0.0
     y_n = yn[v]
-    # one 64-bit LCG stream per row (Knuth's MMIX constants), started from a splitmix64 hash of (seed, row)
+    # counter-based: a splitmix64 hash of (seed, row) as the row's base, then a two-multiply mix of base + u per
+    # pixel (independent per pixel, so the multiplies pipeline; a sequential generator would chain them)
     x = (seed[0] + np.uint64(v) * _G) * _M1
     x = (x ^ (x >> _S30)) * _M2
-    state = x ^ (x >> _S31)
+    base = x ^ (x >> _S31)
     for u in range(w):
-        state = state * _LCG_A + _LCG_C
         z = out[v, u, 2]
         if z != z:
             continue  # NaN: no depth already
-        r1 = float(state >> _S40) * _U24  # the high bits of an LCG are the good ones
+        state = (base + np.uint64(u)) * _M1
+        state ^= state >> _S32
+        state *= _M2
+        state ^= state >> _S29
+        r1 = float(state >> _S40) * _U24
         zf = z * inv_max_z
         zn = z + sigma_coef * z * z * gauss_tab[(state >> _S28) & gmask]
         if rare:
             r2 = float((state >> _S16) & _LOW12) * _U12
-            r3 = float((state * _LCG_A + _LCG_C) >> _S40) * _U24
+            r3 = float((state * _M1) >> _S40) * _U24
             if r2 < p_speckle:
                 zn = min_z + (max_z - min_z) * r3
             elif klass[v, u] == CLASS_POST and r2 < p_speckle + p_float:
