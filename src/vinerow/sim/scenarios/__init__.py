@@ -93,6 +93,17 @@ SCENARIOS: dict[str, Scenario] = {
 COMPARE_SUITE = ("straight", "curved", "gaps", "noisy", "dropouts")
 
 
+def _register_soil_scenarios() -> None:
+    from vinerow.sim.scenarios.soil import soil_scenarios  # soft-soil worlds (issue 6, docs/soft-soil.md)
+
+    for sc in soil_scenarios():
+        assert isinstance(sc, Scenario)
+        SCENARIOS[sc.name] = sc
+
+
+_register_soil_scenarios()
+
+
 def get_scenario(name: str) -> Scenario:
     try:
         return SCENARIOS[name]
