@@ -207,6 +207,7 @@ class SimRobot:
         self._g = config.geometry
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._slip_model = slip_model
+        self._force_model = config.soil_model == "force" and slip_model is None
         self._slip_cache: dict[tuple[Any, float], tuple[float, float]] = {}
         self._pos = wheel_positions(self._g)
         self._ticks_per_m = self._g.ticks_per_turn / (2.0 * math.pi * self._g.wheel_radius_m)
@@ -328,7 +329,7 @@ class SimRobot:
             slip = sink = np.zeros(4)
             self._real_slip, self._beta, self._torque, self._power = np.zeros(4), np.zeros(4), np.zeros(4), 0.0
             self._stuck = (False, False, False, False)
-        elif self.config.soil_model == "force" and self._slip_model is None:
+        elif self._force_model:
             sol = self._force_solver().solve(soils, rim, self._angles, self._twist, dt_s, self._external())
             vx, vy, wz = sol.twist
             slip, sink = sol.slip, sol.sinkage_m

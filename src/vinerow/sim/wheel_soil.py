@@ -105,6 +105,7 @@ class WheelSoilSolver:
         self.pos = np.asarray(positions_m, dtype=np.float64)
         self.mass = np.array([mass_kg, mass_kg, yaw_inertia_kg_m2], dtype=np.float64)
         self._sink_guess = np.zeros(4)
+        self._jac: FloatArray | None = None
 
     # -------------------------------------------------------- wheel forces
     def _wheel_values(
@@ -197,19 +198,22 @@ class WheelSoilSolver:
         scale = np.array([1.0, 1.0, 1.0 / max(np.abs(self.pos).max(), 1e-3)])  # moments in force units
         r = self._residual(soils, rim, angles, u, u_prev, dt_s, ext)
         norm = float(np.linalg.norm(r * scale))
-        tol = 1e-6 * float(self.loads.sum())
+        tol = 1e-4 * float(self.loads.sum())  # 0.06 N on the thesis robot: 1 mm/s^2 of acceleration
         it = 0
+        fresh = False  # the Jacobian of the previous step is reused until it stops converging fast
         while it < _MAX_ITER and norm > tol:
             it += 1
-            jac = np.empty((3, 3))
-            for k in range(3):
-                up = u.copy()
-                up[k] += _FD_STEP
-                jac[:, k] = (self._residual(soils, rim, angles, up, u_prev, dt_s, ext) - r) / _FD_STEP
+            if self._jac is None or not fresh and it > 1:
+                jac = np.empty((3, 3))
+                for k in range(3):
+                    up = u.copy()
+                    up[k] += _FD_STEP
+                    jac[:, k] = (self._residual(soils, rim, angles, up, u_prev, dt_s, ext) - r) / _FD_STEP
+                self._jac, fresh = jac, True
             try:
-                step = np.linalg.solve(jac, -r)
+                step = np.linalg.solve(self._jac, -r)
             except np.linalg.LinAlgError:
-                step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+                step = np.linalg.lstsq(self._jac, -r, rcond=None)[0]
             lam = 1.0
             for _ in range(12):
                 trial = u + lam * step
@@ -219,7 +223,12 @@ class WheelSoilSolver:
                     break
                 lam *= 0.5
             else:
-                break  # no descent: the best twist found
+                if fresh:
+                    break  # no descent even with a fresh Jacobian: the best twist found
+                self._jac = None
+                continue
+            if nt > 0.3 * norm and not fresh:
+                self._jac = None  # slow: refresh the Jacobian next iteration
             u, r, norm = trial, rt, nt
         if not np.all(np.isfinite(u)):
             raise SimulationError(f"wheel-soil force balance diverged (twist {u.tolist()})")
