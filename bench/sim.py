@@ -6,7 +6,9 @@ Runs the default scenario (the thesis chain follows row 0's left face of the
 4-row block to its end: 640x480 depth frames at 30 Hz, 100 Hz physics,
 10 Hz arbiter) once after a warm-up (numba compile) and prints:
 
-- simulated time, wall time and their ratio (the target is >= 5x real time);
+- simulated time, wall time and their ratio (the target is >= 5x real time),
+  and the process CPU time with its ratio (what an idle core gives: on this
+  shared machine the wall time also counts waiting for the cores);
 - time per camera frame of each stage: rendering (ray casting + sensor
   model), perception (crop + plane fit + wall), filter, control, and the
   vehicle (arbiter + robot physics + collision checks, per frame);
@@ -24,6 +26,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -80,7 +83,9 @@ def main() -> None:
     # warm-up: compile every kernel (numba caches them on disk too)
     run_scenario("default", seed=args.seed, max_time_s=1.0)
 
+    cpu0 = time.process_time()
     result, bucket = _instrumented_run(args.seed, args.max_time, args.full_frames)
+    cpu_s = time.process_time() - cpu0
     m = result.metrics
     frames = max(1, int(m["frames"]))
     timing = result.extra["timing_ms_per_frame"]
@@ -89,6 +94,13 @@ def main() -> None:
           f"{m['distance_m']:.1f} m driven, {frames} frames of 640x480 at 30 Hz"
           f"{' (full frames)' if args.full_frames else ' (crop band)'}")
     print(f"wall time {wall_s:.2f} s  ->  {sim_s / wall_s:.2f}x real time (target >= 5x)")
+    print(f"CPU time  {cpu_s:.2f} s  ->  {sim_s / cpu_s:.2f}x real time per CPU second (what an idle core gives; "
+          f"the wall figure also counts waiting for the cores other processes hold)")
+    try:
+        load = Path("/proc/loadavg").read_text().split()[:3]
+        print(f"load average during the run: {' '.join(load)} (2 cores)")
+    except OSError:
+        pass
     print("time per camera frame (ms):")
     print(f"  render      {timing['render']:7.3f}")
     print(f"  perception  {1e3 * bucket.get('perception', 0.0) / frames:7.3f}   (crop + plane fit + wall)")
