@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -153,8 +152,7 @@ def test_absurd_wall_is_kept_from_the_filter_and_reported() -> None:
     res = pipe.process_wall(end_cap, 1.1)
     assert res.decision is Decision.SLOW
     assert "across the row" in res.error
-    ahead = replace(wall(0.5, 80.0, 1.2), point_base=np.array([0.5, 0.0, 0.7]))
-    res = pipe.process_wall(ahead, 1.2)
+    res = pipe.process_wall(wall(0.6, 0.0, 1.2), 1.2, obstacle_ahead_m=0.4)  # a forward sensor sees a wall
     assert res.decision is Decision.STOP
     assert "in front" in res.reason
 

@@ -166,21 +166,36 @@ class RowPipeline:
             return None, f"plane normal {tilt:.1f} deg from horizontal > {c.max_wall_tilt_deg:g}: not a wall"
         return wall, ""
 
-    def process_cloud(self, points: NDArray[np.floating], stamp_s: float, pose: Pose2D | None = None) -> FrameResult:
+    def process_cloud(
+        self,
+        points: NDArray[np.floating],
+        stamp_s: float,
+        pose: Pose2D | None = None,
+        obstacle_ahead_m: float | None = None,
+    ) -> FrameResult:
         """A camera frame ``(H, W, 3)`` or ``(N, 3)`` in the camera optical frame -> command.
 
         ``pose`` (odometry, base_link in odom) is needed by the mission controller only.
+        ``obstacle_ahead_m``: free distance ahead from a forward sensor, if any (the side
+        camera cannot see the robot's path); closer than the safety limit stops the robot.
         """
         self._check_stamp(stamp_s)
         plane, wall, error = self.fit(points, stamp_s)
-        return self._run(plane, wall, error, float(stamp_s), pose)
+        return self._run(plane, wall, error, float(stamp_s), pose, obstacle_ahead_m)
 
-    def process_wall(self, wall: WallMeasurement | None, stamp_s: float, pose: Pose2D | None = None) -> FrameResult:
+    def process_wall(
+        self,
+        wall: WallMeasurement | None,
+        stamp_s: float,
+        pose: Pose2D | None = None,
+        obstacle_ahead_m: float | None = None,
+    ) -> FrameResult:
         """A wall already measured elsewhere (the ROS motion node's ``wall`` message), or None."""
         self._check_stamp(stamp_s)
         if wall is not None and not isinstance(wall, WallMeasurement):
             raise InputError(f"wall must be a WallMeasurement or None, got {type(wall).__name__}")
-        return self._run(None, wall, "" if wall is not None else "no wall measurement", float(stamp_s), pose)
+        error = "" if wall is not None else "no wall measurement"
+        return self._run(None, wall, error, float(stamp_s), pose, obstacle_ahead_m)
 
     def _check_stamp(self, stamp_s: float) -> None:
         if not isinstance(stamp_s, (int, float)) or not math.isfinite(stamp_s):
@@ -190,7 +205,13 @@ class RowPipeline:
         self._last_s = float(stamp_s)
 
     def _run(
-        self, plane: Plane | None, wall: WallMeasurement | None, error: str, stamp_s: float, pose: Pose2D | None
+        self,
+        plane: Plane | None,
+        wall: WallMeasurement | None,
+        error: str,
+        stamp_s: float,
+        pose: Pose2D | None,
+        obstacle_ahead_m: float | None = None,
     ) -> FrameResult:
         c = self.config
         usable = wall
@@ -205,13 +226,13 @@ class RowPipeline:
         if isinstance(self.controller, Mission):
             if pose is None:
                 raise InputError("the mission controller needs the odometry pose with every frame")
-            m = self.controller.step(estimate, wall, pose, stamp_s)
+            m = self.controller.step(estimate, wall, pose, stamp_s, obstacle_ahead_m)
             out = ControlOutput(m.command, m.decision, m.reason)
             row_side, phase = m.row_side, m.phase
             if m.reset_filter:
                 self.reset_filter()
         else:
-            out = self.controller.step(estimate, wall, stamp_s)
+            out = self.controller.step(estimate, wall, stamp_s, obstacle_ahead_m)
         return FrameResult(
             stamp_s=stamp_s,
             plane=plane,

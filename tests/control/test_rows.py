@@ -249,3 +249,10 @@ def test_map_aided_row_end_fires_after_one_metre_near_the_known_end() -> None:
     camera_only.update(Pose2D(0.0, 0, 0), True)
     assert not camera_only.update(Pose2D(1.2, 0, 0), False, remaining_m=0.2)
     assert camera_only.update(Pose2D(3.6, 0, 0), False, remaining_m=0.2)
+
+
+def test_mission_stops_for_an_obstacle_ahead() -> None:
+    m = Mission(MissionConfig(sides=(RowSide((0.0, 0.0), (20.0, 0.0)),)))
+    out = m.step(None, wall(0.6, 0.0), Pose2D(0.0, 0.6, 0.0), 0.0, obstacle_ahead_m=0.3)
+    assert out.decision is Decision.STOP
+    assert "in front" in out.reason

@@ -5,7 +5,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -210,7 +209,7 @@ def test_no_measurement_slows_then_stops_after_the_blind_distance() -> None:
     ("d", "h", "decision", "text"),
     [
         (0.2, 0.0, Decision.STOP, "too close"),
-        (0.6, 70.0, Decision.STOP, "in front"),
+        (0.6, 70.0, Decision.SLOW, "across the row"),
         (0.6, -95.0, Decision.SLOW, "across the row"),
         (5.0, 0.0, Decision.SLOW, "absurd"),
     ],
@@ -218,10 +217,7 @@ def test_no_measurement_slows_then_stops_after_the_blind_distance() -> None:
 def test_dangerous_and_absurd_walls(d: float, h: float, decision: Decision, text: str) -> None:
     ctl = ThesisController()
     ctl.step(None, wall(0.6, 0.0), 0.0)
-    w = wall(d, h)
-    if text == "in front":  # the plane's nearest point 0.5 m ahead of base_link
-        w = replace(w, point_base=np.array([0.5, 0.0, 0.7]))
-    out = ctl.step(None, w, 0.1)
+    out = ctl.step(None, wall(d, h), 0.1)
     assert out.decision is decision
     assert text in out.reason
 
@@ -253,3 +249,14 @@ def test_commands_are_bounded_and_finite(seq) -> None:
         assert abs(c.vx_mps) <= 0.2
         assert abs(c.vy_mps) <= 0.2
         assert abs(c.wz_radps) <= 0.2
+
+
+@pytest.mark.parametrize(("ahead", "stops"), [(0.5, True), (math.nan, True), (3.0, False), (math.inf, False)])
+def test_obstacle_ahead_from_a_forward_sensor(ahead: float, stops: bool) -> None:
+    ctl = ThesisController()
+    ctl.step(None, wall(0.6, 0.0), 0.0)
+    out = ctl.step(None, wall(0.6, 0.0), 0.1, obstacle_ahead_m=ahead)
+    assert (out.decision is Decision.STOP) is stops
+    if stops:
+        assert out.command.is_zero
+        assert "front" in out.reason or "forward" in out.reason

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -155,7 +154,7 @@ def test_stops_after_timeout_and_says_why() -> None:
     ("d", "h", "decision", "text"),
     [
         (0.2, 0.0, Decision.STOP, "too close"),
-        (0.6, 80.0, Decision.STOP, "in front"),
+        (0.6, 80.0, Decision.SLOW, "across the row"),
         (0.6, -95.0, Decision.SLOW, "across the row"),
         (4.0, 0.0, Decision.SLOW, "absurd"),
     ],
@@ -163,10 +162,7 @@ def test_stops_after_timeout_and_says_why() -> None:
 def test_absurd_distance_and_wall_in_front(d: float, h: float, decision: Decision, text: str) -> None:
     ctl = TrackingController()
     ctl.step(None, wall(0.6, 0.0), 0.0)
-    w = wall(d, h)
-    if text == "in front":  # the plane's nearest point 0.5 m ahead of base_link
-        w = replace(w, point_base=np.array([0.5, 0.0, 0.7]))
-    out = ctl.step(None, w, 1 / 30)
+    out = ctl.step(None, wall(d, h), 1 / 30)
     assert out.decision is decision
     assert text in out.reason
 
@@ -216,3 +212,14 @@ def test_command_limits_always_hold(speed: float, steps) -> None:
         assert abs(c.wz_radps) <= c.vx_mps * cfg.max_curvature_per_m + 1e-12
         if out.decision is Decision.STOP:
             assert c.is_zero
+
+
+@pytest.mark.parametrize(("ahead", "stops"), [(0.5, True), (math.nan, True), (3.0, False), (math.inf, False)])
+def test_obstacle_ahead_from_a_forward_sensor(ahead: float, stops: bool) -> None:
+    ctl = TrackingController()
+    ctl.step(None, wall(0.6, 0.0), 0.0)
+    out = ctl.step(None, wall(0.6, 0.0), 0.1, obstacle_ahead_m=ahead)
+    assert (out.decision is Decision.STOP) is stops
+    if stops:
+        assert out.command.is_zero
+        assert "front" in out.reason or "forward" in out.reason

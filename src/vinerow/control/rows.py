@@ -37,6 +37,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from vinerow.control.safety import obstacle_danger
 from vinerow.control.tracking import TrackingConfig, TrackingController, max_curvature_per_m
 from vinerow.errors import ConfigError, InputError
 from vinerow.records import STOP_COMMAND, Decision, FloatArray, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
@@ -498,7 +499,12 @@ class Mission:
         return abs(h) < t.handover_heading_deg and abs(d - side.distance_m) < t.handover_distance_m
 
     def step(
-        self, estimate: RowEstimate | None, wall: WallMeasurement | None, pose: Pose2D, stamp_s: float
+        self,
+        estimate: RowEstimate | None,
+        wall: WallMeasurement | None,
+        pose: Pose2D,
+        stamp_s: float,
+        obstacle_ahead_m: float | None = None,
     ) -> MissionOutput:
         if not isinstance(pose, Pose2D) or not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
             raise InputError("Mission.step needs a finite Pose2D")
@@ -509,6 +515,9 @@ class Mission:
                                                                 pose.y_m - self._prev_pose.y_m)
         self._prev_pose = pose
         side = self.side
+        blocked = obstacle_danger(obstacle_ahead_m, self.config.tracking.safety)
+        if blocked and self.phase != "done":
+            return self._out(STOP_COMMAND, Decision.STOP, blocked, self.phase)
         if side is None or self.phase == "done":
             return MissionOutput(STOP_COMMAND, Decision.STOP, "mission complete: every row side followed", None, "done")
         i = self.side_index

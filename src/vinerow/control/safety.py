@@ -28,7 +28,7 @@ class SafetyConfig:
     min_distance_m: float = 0.35  # a wall closer than this to base_link: stop (the chassis is 0.29 m wide each side)
     max_distance_m: float = 2.0  # a plane farther than this is absurd for a row face: ignore the frame
     max_wall_heading_deg: float = 45.0  # |heading| beyond this the plane is across the row, not its face
-    front_stop_distance_m: float = 1.0  # such a plane ahead of base_link closer than this: a wall in front, stop
+    front_stop_distance_m: float = 1.0  # an obstacle ahead (forward sensor) closer than this: a wall in front, stop
 
     def __post_init__(self) -> None:
         for name in ("max_blind_distance_m", "measurement_timeout_s", "min_distance_m", "max_distance_m",
@@ -58,24 +58,34 @@ def check_stamp(stamp_s: float, last_s: float | None) -> float:
 def wall_danger(wall: WallMeasurement, config: SafetyConfig) -> tuple[str, bool]:
     """Classify a raw measurement: ``(reason, stop)``.
 
-    ``("", False)``: usable.  ``(reason, True)``: stop now (too close, or a
-    wall in front).  ``(reason, False)``: absurd, ignore this frame.
+    ``("", False)``: usable.  ``(reason, True)``: stop now (too close).
+    ``(reason, False)``: absurd, ignore this frame.
 
     A plane at more than ``max_wall_heading_deg`` to the robot is across the
-    row.  It is a wall in front only when the plane point nearest the camera
-    lies ahead of base_link (``point_base[0] > 0``) within
-    ``front_stop_distance_m``; otherwise (for example the end face of the
-    canopy seen sideways after passing the row end) the frame is ignored.
+    row: the end face of the canopy at a row end or at the far edge of a gap,
+    or a post.  It is ignored, never a reason to stop: a side-looking camera
+    cannot see the robot's path (at 1 m depth and 87 deg its view starts
+    0.3 m to the side of the chassis), so a wall in front must come from a
+    forward sensor, passed as ``obstacle_ahead_m`` (:func:`obstacle_danger`).
     """
     d, h = wall.distance_m, wall.heading_deg
     if not (math.isfinite(d) and math.isfinite(h)):
         return f"non-finite wall measurement (distance {d!r}, heading {h!r}): ignored", False
     if abs(h) > config.max_wall_heading_deg:
-        ahead = float(wall.point_base[0]) if wall.point_base.shape == (3,) else math.nan
-        if math.isfinite(ahead) and 0.0 < ahead < config.front_stop_distance_m:
-            return f"wall in front: plane at {h:+.1f} deg, {ahead:.2f} m ahead: stop", True
         return f"plane across the row ({h:+.1f} deg to the robot, not its face): frame ignored", False
     return distance_heading_danger(d, h, config)
+
+
+def obstacle_danger(obstacle_ahead_m: float | None, config: SafetyConfig) -> str:
+    """Why to stop for an obstacle ahead (from a forward sensor), or ""."""
+    if obstacle_ahead_m is None:
+        return ""
+    if math.isnan(obstacle_ahead_m):
+        return "forward sensor reports no valid range (NaN): stop"
+    if obstacle_ahead_m < config.front_stop_distance_m:  # +inf: nothing ahead
+        limit = config.front_stop_distance_m
+        return f"wall in front: obstacle {obstacle_ahead_m:.2f} m ahead (limit {limit:g} m): stop"
+    return ""
 
 
 def distance_heading_danger(distance_m: float, heading_deg: float, config: SafetyConfig) -> tuple[str, bool]:

@@ -18,7 +18,7 @@ and a vertical wall the camera normal is ``(sin h, 0, cos h)``, so
 Fixes (docs/control.md, "Thesis controller"): the default (``faithful=False``)
 turns by the sign of ``nx - nx_des`` (the listing uses the sign of ``nx``,
 wrong whenever ``nx_des != 0``), and both modes slow and stop when the wall is
-lost, too close, absurd or in front (the listing kept driving on the last
+lost, too close or absurd, or an obstacle is reported ahead (the listing kept driving on the last
 command).  Which distance is used is the pipeline's choice (perpendicular by
 default; B.4's ``|p_base|`` with ``distance_source="thesis"``).
 """
@@ -29,7 +29,7 @@ import math
 from dataclasses import dataclass, field
 
 from vinerow.control.output import ControlOutput
-from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, wall_danger
+from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, obstacle_danger, wall_danger
 from vinerow.errors import ConfigError
 from vinerow.records import STOP_COMMAND, Decision, RowEstimate, VelocityCommand, WallMeasurement
 
@@ -137,7 +137,13 @@ class ThesisController:
         dec = Decision.GO_FURTHER if d < c.d_des_m - c.d_out_m else Decision.GO_CLOSER  # lines 121-124
         return dec, f"{why}; |d - d_des| = {e_d:.3f} >= d_out: {dec.value}"
 
-    def step(self, estimate: RowEstimate | None, wall: WallMeasurement | None, stamp_s: float) -> ControlOutput:
+    def step(
+        self,
+        estimate: RowEstimate | None,
+        wall: WallMeasurement | None,
+        stamp_s: float,
+        obstacle_ahead_m: float | None = None,
+    ) -> ControlOutput:
         """One control step.
 
         Uses the estimate when it is measured; with no estimate, the raw wall
@@ -148,6 +154,9 @@ class ThesisController:
         watch = self._watch
         stamp = float(stamp_s)
         watch.tick(stamp)
+        blocked = obstacle_danger(obstacle_ahead_m, c.safety)
+        if blocked:
+            return self._out(STOP_COMMAND, Decision.STOP, blocked)
         absurd = ""
         if wall is not None:
             reason, stop = wall_danger(wall, c.safety)

@@ -37,7 +37,7 @@ import math
 from dataclasses import dataclass, field
 
 from vinerow.control.output import ControlOutput
-from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, wall_danger
+from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, obstacle_danger, wall_danger
 from vinerow.errors import ConfigError
 from vinerow.records import STOP_COMMAND, Decision, RowEstimate, VelocityCommand, WallMeasurement
 
@@ -158,12 +158,19 @@ class TrackingController:
         k_max = c.max_curvature_per_m
         return max(-k_max, min(k_max, kappa)), abs(kappa) > k_max
 
-    def step(self, estimate: RowEstimate | None, wall: WallMeasurement | None, stamp_s: float) -> ControlOutput:
+    def step(
+        self,
+        estimate: RowEstimate | None,
+        wall: WallMeasurement | None,
+        stamp_s: float,
+        obstacle_ahead_m: float | None = None,
+    ) -> ControlOutput:
         """One control step.
 
         A measured ``estimate`` (or, without one, the raw ``wall``) resets
         the state; otherwise the controller dead-reckons and slows.  A raw
-        wall that is too close or faces the robot stops it; an absurd one is
+        wall that is too close, or an obstacle closer than ``front_stop_distance_m``
+        ahead (``obstacle_ahead_m``, from a forward sensor), stops it; an absurd one is
         ignored.
         """
         c = self.config
@@ -171,6 +178,9 @@ class TrackingController:
         stamp = float(stamp_s)
         dt = watch.tick(stamp)
         self._propagate(dt)
+        blocked = obstacle_danger(obstacle_ahead_m, c.safety)
+        if blocked:
+            return self._stop(blocked)
         absurd = ""
         if wall is not None:
             reason, stop = wall_danger(wall, c.safety)
