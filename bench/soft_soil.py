@@ -32,17 +32,17 @@ from vinerow.terramechanics.wheel import equilibrium_slip
 
 
 def wheels() -> None:
-    print("## 1. per-wheel slip on split soil (left wheels on clayey soil, right on firm), 2wd 0.3 m/s, 10 s")
+    print("## 1. per-wheel slip on split soil (left wheels on clayey soil, right on firm), 2wd 0.3 m/s, 3 s")
     clay = get_soil("clayey soil")
     rows = []
     for model in ("kinematic", "force"):
         r = SimRobot(SimRobotConfig(soil_model=model))
-        for _ in range(1000):
+        for _ in range(300):
             s = r.step(DriveCommand(SteeringMode.TWO_WD, 0.3), 0.01, lambda x, y: clay if y > 0 else None)
         rows.append({"model": model, "reported slip RL RR FR FL": np.round(s.wheel_slip, 3).tolist(),
                      "realised slip": np.round(s.realised_slip, 3).tolist(),
                      "max |reported - realised|": float(np.max(np.abs(s.wheel_slip - s.realised_slip))),
-                     "yaw after 10 s (deg)": math.degrees(s.pose.yaw_rad), "x (m)": s.pose.x_m})
+                     "yaw after 3 s (deg)": math.degrees(s.pose.yaw_rad), "x (m)": s.pose.x_m})
     print(format_rows(rows, list(rows[0])))
     print("\n## 1b. uniform soil: steady slip and sinkage (force model) against equilibrium_slip")
     rows = []

@@ -29,10 +29,10 @@ and a time step and returns the new :class:`RobotState` (ground truth):
    model slip, ``realised_slip`` what the fitted body actually does at each
    wheel.  Slips are cached per (soil, wheel load) there.
    ``traction="redistribute"`` is a traction controller on the speed-driven
-   wheels: the rim speeds are re-split by the previous step's measured slips
+   wheels: the rim speeds are re-split by the previous step's slips
    (:func:`vinerow.terramechanics.traction.redistribute_by_slip` applied to
-   speeds, mean kept), so a wheel slipping above ``traction_target_slip``
-   is slowed and the others speed up.
+   speeds, their sum kept, see :meth:`SimRobot._traction`), so a wheel
+   slipping well above the others is slowed and the others speed up.
 4. The pose integrates that twist exactly (circular arc over the step).
 5. Encoders count ``ticks_per_turn`` per wheel revolution, up when the wheel
    rolls forward, floored to whole ticks (quantisation), optionally with a
@@ -233,6 +233,7 @@ class SimRobot:
         self._loads = np.array(config.loads_n(), dtype=np.float64)
         self.tow_resistance_n = config.tow_resistance_n  # may be changed between steps (load phases)
         self._solver: Any = None
+        self._traction_share = np.full(4, 0.25)
         self._state = self._make_state()
 
     @property
@@ -322,7 +323,7 @@ class SimRobot:
     def _move(self, speed_mps: float, dt_s: float, soil_at: SoilAt | None) -> None:
         _, rim = wheel_commands(DriveCommand(self._mode, speed_mps, self._steer), self._g)
         if self.config.traction == "redistribute" and np.any(self._slip > 0.0):
-            rim = self._traction(rim)
+            rim = self._traction(rim, dt_s)
         soils = self._soils_under(soil_at)
         if soils is None:
             vx, vy, wz = fit_twist(self._angles, rim, self._g)  # firm ground: the command exactly
@@ -360,18 +361,26 @@ class SimRobot:
         self._ticks_f += rim * dt_s * self._ticks_per_m
         self._slip, self._sink = slip, sink
 
-    def _traction(self, rim: FloatArray) -> FloatArray:
-        """Slip-aware rim speeds: the slipping wheels slowed, the others sped up, the mean kept."""
+    def _traction(self, rim: FloatArray, dt_s: float) -> FloatArray:
+        """Slip-aware rim speeds: the slipping wheels slowed, the others sped up, the sum of speeds kept.
+
+        The wanted shares come from :func:`~vinerow.terramechanics.traction.redistribute_by_slip` on
+        the last step's slips with the target ``max(traction_target_slip, least slip + 0.1)`` (on soft
+        soil every wheel slips more than a firm-ground target), floored at 0.1 (a wheel with no speed
+        only drags) and followed with a 0.5 s first-order lag (no chatter against the slip it causes).
+        """
         from vinerow.terramechanics.traction import redistribute_by_slip
 
         total = float(np.sum(np.abs(rim)))
         if total <= 0.0:
             return rim
         cfg = self.config
-        share = redistribute_by_slip(1.0, self._slip, target_slip=cfg.traction_target_slip,
-                                     softness=cfg.traction_softness)
-        base = np.abs(rim) / total
-        weights = base * share * 4.0
+        target = min(0.95, max(cfg.traction_target_slip, float(np.min(self._slip)) + 0.1))
+        wanted = np.maximum(redistribute_by_slip(1.0, self._slip, target_slip=target,
+                                                 softness=cfg.traction_softness), 0.1)
+        wanted = wanted / float(np.sum(wanted))
+        self._traction_share += min(1.0, dt_s / 0.5) * (wanted - self._traction_share)
+        weights = np.abs(rim) / total * self._traction_share * 4.0
         weights = weights / max(float(np.sum(weights)), 1e-12)
         out: FloatArray = np.sign(rim) * weights * total
         return out

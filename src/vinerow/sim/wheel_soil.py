@@ -58,7 +58,7 @@ ACTIVATION_MPS = 0.02  # forces fade in over this wheel / ground speed (no resis
 FIRM_STIFFNESS = 50.0  # N per (m/s) of slip velocity per newton of wheel load on rigid ground
 MAX_SLIP_ANGLE_RAD = math.radians(85.0)  # beyond it the wheel slides sideways: forces saturate
 _FD_STEP = 1e-6
-_MAX_ITER = 12
+_MAX_ITER = 6
 
 
 @dataclass(frozen=True)
@@ -203,7 +203,7 @@ class WheelSoilSolver:
         fresh = False  # the Jacobian of the previous step is reused until it stops converging fast
         while it < _MAX_ITER and norm > tol:
             it += 1
-            if self._jac is None or not fresh and it > 1:
+            if self._jac is None or (not fresh and it > 1):
                 jac = np.empty((3, 3))
                 for k in range(3):
                     up = u.copy()
@@ -215,7 +215,7 @@ class WheelSoilSolver:
             except np.linalg.LinAlgError:
                 step = np.linalg.lstsq(self._jac, -r, rcond=None)[0]
             lam = 1.0
-            for _ in range(12):
+            for _ in range(5):
                 trial = u + lam * step
                 rt = self._residual(soils, rim, angles, trial, u_prev, dt_s, ext)
                 nt = float(np.linalg.norm(rt * scale))
