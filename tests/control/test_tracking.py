@@ -162,7 +162,8 @@ def test_stops_after_timeout_and_says_why() -> None:
 def test_absurd_distance_and_wall_in_front(d: float, h: float, decision: Decision, text: str) -> None:
     ctl = TrackingController()
     ctl.step(None, wall(0.6, 0.0), 0.0)
-    out = ctl.step(None, wall(d, h), 1 / 30)
+    for k in range(3):  # a too-close wall must persist for SafetyConfig.too_close_frames frames
+        out = ctl.step(None, wall(d, h), (k + 1) / 30)
     assert out.decision is decision
     assert text in out.reason
 
@@ -223,3 +224,13 @@ def test_obstacle_ahead_from_a_forward_sensor(ahead: float, stops: bool) -> None
     if stops:
         assert out.command.is_zero
         assert "front" in out.reason or "forward" in out.reason
+
+
+def test_a_single_too_close_frame_does_not_stop() -> None:
+    ctl = TrackingController()
+    ctl.step(None, wall(0.6, 0.0), 0.0)
+    out = ctl.step(None, wall(0.2, 0.0), 1 / 30)
+    assert out.decision is not Decision.STOP
+    assert "1 of 3" in out.reason
+    out = ctl.step(None, wall(0.6, 0.0), 2 / 30)
+    assert out.decision is not Decision.STOP

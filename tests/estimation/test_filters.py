@@ -283,3 +283,28 @@ def test_cv_never_outputs_nan_and_covariance_stays_symmetric_psd(steps) -> None:
         assert math.isfinite(est.heading_deg)
         np.testing.assert_allclose(est.covariance, est.covariance.T)
         assert np.all(np.linalg.eigvalsh(est.covariance) > -1e-9)
+
+
+def test_cv_adapts_to_noise_larger_than_configured(rng: np.random.Generator) -> None:
+    kf = ConstantVelocityKalman()  # configured for 3 cm and 1.3 deg
+    rejected = 0
+    for i in range(600):
+        est = kf.update(wall(0.6 + rng.normal(0, 0.15), rng.normal(0, 6.5)), i / 30)
+        rejected += kf.last_rejected
+    assert kf.noise_scale > 10.0  # true variance is 25 x the configured one
+    assert rejected < 30
+    assert abs(est.distance_m - 0.6) < 0.1
+    fixed = ConstantVelocityKalman(CVKalmanConfig(adaptive_noise=False))
+    rejected_fixed = 0
+    for i in range(600):
+        fixed.update(wall(0.6 + rng.normal(0, 0.15), rng.normal(0, 6.5)), i / 30)
+        rejected_fixed += fixed.last_rejected
+    assert rejected_fixed > 3 * rejected
+    assert fixed.noise_scale == 1.0
+
+
+def test_cv_noise_scale_never_shrinks_below_one() -> None:
+    kf = ConstantVelocityKalman()
+    for i in range(300):
+        kf.update(wall(0.6, 0.0), i / 30)  # noise-free: NIS near 0
+    assert kf.noise_scale == 1.0

@@ -28,6 +28,7 @@ class SafetyConfig:
     min_distance_m: float = 0.35  # a wall closer than this to base_link: stop (the chassis is 0.29 m wide each side)
     max_distance_m: float = 2.0  # a plane farther than this is absurd for a row face: ignore the frame
     max_wall_heading_deg: float = 45.0  # |heading| beyond this the plane is across the row, not its face
+    too_close_frames: int = 3  # consecutive too-close frames before the stop (one noisy frame is not a wall)
     front_stop_distance_m: float = 1.0  # an obstacle ahead (forward sensor) closer than this: a wall in front, stop
 
     def __post_init__(self) -> None:
@@ -38,6 +39,9 @@ class SafetyConfig:
                 raise ConfigError(f"SafetyConfig.{name} must be a positive finite number, got {v!r}")
         if not 0.0 <= self.blind_speed_factor <= 1.0:
             raise ConfigError(f"SafetyConfig.blind_speed_factor must be in [0, 1], got {self.blind_speed_factor!r}")
+        if isinstance(self.too_close_frames, bool) or not isinstance(self.too_close_frames, int) \
+                or self.too_close_frames < 1:
+            raise ConfigError(f"SafetyConfig.too_close_frames must be an integer >= 1, got {self.too_close_frames!r}")
         if not self.min_distance_m < self.max_distance_m:
             raise ConfigError("SafetyConfig.min_distance_m must be below max_distance_m")
         if not 0.0 < self.max_wall_heading_deg < 90.0:
@@ -108,6 +112,19 @@ class Watchdog:
         self.blind_distance_m = 0.0
         self._last_s: float | None = None
         self._last_vx = 0.0
+        self.close_frames = 0
+
+    def screen(self, wall: WallMeasurement) -> tuple[str, bool]:
+        """:func:`wall_danger` with the too-close stop debounced over ``too_close_frames`` frames."""
+        reason, stop = wall_danger(wall, self.config)
+        if not stop:
+            self.close_frames = 0
+            return reason, False
+        self.close_frames += 1
+        if self.close_frames >= self.config.too_close_frames:
+            return reason, True
+        n, of = self.close_frames, self.config.too_close_frames
+        return f"{reason.removesuffix(': stop')} ({n} of {of} frames): ignored", False
 
     def tick(self, stamp_s: float) -> float:
         """Advance to ``stamp_s``; integrates the previous command's forward speed. Returns dt."""

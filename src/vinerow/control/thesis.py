@@ -29,7 +29,7 @@ import math
 from dataclasses import dataclass, field
 
 from vinerow.control.output import ControlOutput
-from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, obstacle_danger, wall_danger
+from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, obstacle_danger
 from vinerow.errors import ConfigError
 from vinerow.records import STOP_COMMAND, Decision, RowEstimate, VelocityCommand, WallMeasurement
 
@@ -159,7 +159,7 @@ class ThesisController:
             return self._out(STOP_COMMAND, Decision.STOP, blocked)
         absurd = ""
         if wall is not None:
-            reason, stop = wall_danger(wall, c.safety)
+            reason, stop = watch.screen(wall)
             if stop:
                 return self._out(STOP_COMMAND, Decision.STOP, reason)
             absurd = reason

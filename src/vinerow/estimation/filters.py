@@ -266,6 +266,9 @@ class CVKalmanConfig:
     initial_distance_rate_sigma_mps: float = 0.3
     gate_probability: float = 0.9999  # chi-square gate, 2 dof: reject innovations beyond this quantile
     reset_after_s: float = 1.5  # no accepted measurement for this long: restart from the next one
+    adaptive_noise: bool = True  # scale R by the innovations' mean NIS (covariance matching, Mehra 1972)
+    noise_adapt_rate: float = 0.02  # per measurement (about 50 frames, 1.7 s at 30 Hz)
+    max_noise_scale: float = 100.0  # R may grow up to this factor (10 x the sigmas)
     max_predict_s: float = 0.5  # a single prediction step longer than this is split (numerics only)
     distance_source: str = "perpendicular"  # or "thesis" (|p_base| of B.4)
     prior_distance_m: float = 1.5  # reported before the first measurement (B.7's x0), with measured=False
@@ -280,12 +283,17 @@ class CVKalmanConfig:
             "initial_distance_rate_sigma_mps",
             "reset_after_s",
             "max_predict_s",
+            "max_noise_scale",
             "prior_distance_m",
         ):
             _positive(getattr(self, name), f"CVKalmanConfig.{name}")
         chi2_threshold_2dof(self.gate_probability)
         if self.distance_source not in DISTANCE_SOURCES:
             raise ConfigError(f"distance_source must be one of {DISTANCE_SOURCES}, got {self.distance_source!r}")
+        if not 0.0 < self.noise_adapt_rate < 1.0:
+            raise ConfigError(f"CVKalmanConfig.noise_adapt_rate must be in (0, 1), got {self.noise_adapt_rate!r}")
+        if self.max_noise_scale < 1.0:
+            raise ConfigError("CVKalmanConfig.max_noise_scale must be at least 1")
 
 
 class ConstantVelocityKalman:
@@ -299,6 +307,13 @@ class ConstantVelocityKalman:
       estimate is the prediction (``measured=False``) and
       :attr:`last_rejected` is True.  The prediction's covariance grows
       with time, so the gate widens by itself while the wall is lost.
+    * With ``adaptive_noise`` the measurement covariance is ``noise_scale * R``:
+      after each gated measurement ``noise_scale *= 1 - a + a * min(NIS, gate) / 2``
+      (the NIS of 2 dof has mean 2 when the model is right), clamped to
+      ``[1, max_noise_scale]``.  A canopy noisier than configured (rough,
+      porous, sunlit) then widens the filter's idea of the noise instead of
+      failing the gate frame after frame; clean data never shrinks R below
+      the configured value.
     """
 
     def __init__(self, config: CVKalmanConfig = CVKalmanConfig()) -> None:
@@ -328,16 +343,18 @@ class ConstantVelocityKalman:
         self._last_accepted_s: float | None = None
         self.last_rejected = False
         self.last_nis = 0.0
+        self.noise_scale = 1.0
 
     def _initialise(self, y: FloatArray) -> None:
         c = self.config
+        k = self.noise_scale
         self.x = np.array([0.0, y[0], 0.0, y[1]])
         self.p = np.diag(
             [
                 c.initial_heading_rate_sigma_degps**2,
-                c.heading_noise_deg**2,
+                k * c.heading_noise_deg**2,
                 c.initial_distance_rate_sigma_mps**2,
-                c.distance_noise_m**2,
+                k * c.distance_noise_m**2,
             ]
         )
         self._initialized = True
@@ -374,10 +391,15 @@ class ConstantVelocityKalman:
             return _estimate(stamp, self.x, self.p, measured=True)
         measured = False
         if y is not None:
-            nu, s = kf_innovation(x, p, y, self._h, self._r)
+            r = self.noise_scale * self._r
+            nu, s = kf_innovation(x, p, y, self._h, r)
             self.last_nis = mahalanobis_sq(nu, s)
+            if self.config.adaptive_noise:
+                a = self.config.noise_adapt_rate
+                ratio = min(self.last_nis, self._gate) / 2.0
+                self.noise_scale = min(self.config.max_noise_scale, max(1.0, self.noise_scale * (1.0 - a + a * ratio)))
             if self.last_nis <= self._gate:
-                x, p, _, _ = kf_update(x, p, y, self._h, self._r)
+                x, p, _, _ = kf_update(x, p, y, self._h, r)
                 self._last_accepted_s = stamp
                 measured = True
             else:
