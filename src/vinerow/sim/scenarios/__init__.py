@@ -8,6 +8,7 @@ firm soil with the thesis chain (B.3 plane, B.7 filter, B.4 controller).
 suite of ``vinerow compare``: ``straight``, ``curved``, ``gaps``, ``noisy``
 (rough, porous canopy; speckle and floating depth at posts), ``dropouts``
 (30 % of the depth pixels missing) and ``sun`` (sunlight artefacts).
+``block_gaps``: the block with a 1 m, 2 m and 3 m gap in every row.
 ``endurance``: 4 rows of 250 m with a 1 m and a 2 m gap every 25 m and 30 %
 dropped pixels, the whole-block mission (2 km of row sides).
 
@@ -54,6 +55,12 @@ def _block(seed: int) -> WorldSpec:
     return block_spec(seed=seed, name="block")
 
 
+def _block_gaps(seed: int) -> WorldSpec:
+    """The 4-row block with a 1 m, a 2 m and a 3 m gap in every row (at different places)."""
+    gaps = [[(6.0 + r, 7.0 + r), (13.0 - r, 15.0 - r), (20.0 + r, 23.0 + r)] for r in range(4)]
+    return block_spec(seed=seed, gaps=gaps, name="block_gaps")
+
+
 def _endurance(seed: int) -> WorldSpec:
     """4 rows of 250 m (2 km of row sides), a 1 m and a 2 m gap every 25 m in every row."""
     length = 250.0
@@ -85,6 +92,9 @@ SCENARIOS: dict[str, Scenario] = {
                  camera=CameraConfig(sunlight=True)),
         Scenario("block", "the whole 4-row block, every row side, with row ends and headland turns", _block,
                  controller="tracking", filter="cv", start_along_m=0.0, max_time_s=900.0, mission=True),
+        Scenario("block_gaps", "the whole block with 1 m, 2 m and 3 m gaps in every row: no gap may end a row",
+                 _block_gaps, controller="tracking", filter="cv", start_along_m=0.0, max_time_s=1200.0,
+                 mission=True),
         Scenario("endurance", "2 km of row sides (4 x 250 m) with 1 m and 2 m gaps and 30 % of the pixels dropped",
                  _endurance, camera=CameraConfig(dropout=0.3), controller="tracking", filter="cv",
                  start_along_m=0.0, max_time_s=6000.0, mission=True),
