@@ -57,7 +57,7 @@ def _block(seed: int) -> WorldSpec:
 
 def _block_gaps(seed: int) -> WorldSpec:
     """The 4-row block with a 1 m, a 2 m and a 3 m gap in every row (at different places)."""
-    gaps = [[(6.0 + r, 7.0 + r), (13.0 - r, 15.0 - r), (20.0 + r, 23.0 + r)] for r in range(4)]
+    gaps = [[(6.0 + r, 7.0 + r), (12.0 + r, 14.0 + r), (19.0 + r, 22.0 + r)] for r in range(4)]
     return block_spec(seed=seed, gaps=gaps, name="block_gaps")
 
 
