@@ -40,6 +40,7 @@ def closed_loop(
     yaw0_deg: float = 3.0,
     gap: tuple[float, float] | None = None,
     config: TrackingConfig | None = None,
+    gap_plane_m: float | None = None,
 ):
     """Bicycle model about the rear axle, wall face along y = 0 on the right.
 
@@ -59,6 +60,8 @@ def closed_loop(
         if i % 10 == 0:  # camera frame, 30 Hz
             seen = gap is None or not (gap[0] <= x <= gap[1])
             m = wall(y + rng.normal(0, sigma_d), math.degrees(yaw) + rng.normal(0, sigma_h), t) if seen else None
+            if not seen and gap_plane_m is not None and x > gap[0] + 0.4:  # something else seen through the gap
+                m = wall(gap_plane_m + rng.normal(0, 0.01), 8.0 + rng.normal(0, 3.0), t)
             est = kf.update(m, t)
             out = ctl.step(est, m, t)
             latest = (out.command.vx_mps, out.command.wz_radps)
@@ -108,6 +111,14 @@ def test_crosses_a_three_metre_gap_without_stopping(rng: np.random.Generator) ->
     assert all(r[5].vx_mps > 0 for r in log[1:])
     e, _ = _errors([r for r in log if 8.0 < r[1] < 12.0], after_x=0.0)
     assert np.max(np.abs(e)) < 0.05
+
+
+def test_a_plane_seen_through_a_gap_is_not_taken_for_the_face(rng: np.random.Generator) -> None:
+    log = closed_loop(0.5, rng, duration_s=40.0, gap=(8.0, 10.0), gap_plane_m=0.9)
+    e, _ = _errors([r for r in log if 8.0 < r[1] < 12.0], after_x=0.0)
+    assert np.max(np.abs(e)) < 0.05
+    in_gap = [r for r in log if 8.6 < r[1] < 9.8]
+    assert all(r[4] is Decision.SLOW for r in in_gap)
 
 
 def test_signs_right_and_left_walls() -> None:

@@ -79,15 +79,22 @@ class TrackingConfig:
     slow_error_m: float = 0.10  # lateral error beyond which the speed falls (halved at twice this)
     slow_sigma_m: float | None = 0.05  # distance std of the estimate beyond which the speed falls; None: ignore
     min_speed_factor: float = 0.3  # the speed never falls below this fraction while tracking
+    # re-acquisition after a gap: after reacquire_after_m without a measurement, a plane must agree with the
+    # dead-reckoned state (through a gap the camera sees gap edges, trunks and posts that are not the face)
+    reacquire_after_m: float = 0.3
+    reacquire_window_m: float = 0.10  # |e_measured - e_dead_reckoned| allowed, plus reacquire_growth per blind metre
+    reacquire_growth: float = 0.03
+    reacquire_window_deg: float = 10.0
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
         for name in ("d_des_m", "speed_mps", "wheelbase_m", "track_m", "k_psi_per_m", "k_e_per_m", "integral_limit_m2",
-                     "integral_band_m", "max_approach_deg", "slow_error_m", "min_speed_factor"):
+                     "integral_band_m", "max_approach_deg", "slow_error_m", "min_speed_factor",
+                     "reacquire_after_m", "reacquire_window_m", "reacquire_window_deg"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"TrackingConfig.{name} must be a positive finite number, got {v!r}")
-        for name in ("k_i_per_m2", "latency_s"):
+        for name in ("k_i_per_m2", "latency_s", "reacquire_growth"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"TrackingConfig.{name} must be a finite number >= 0, got {v!r}")
@@ -143,6 +150,21 @@ class TrackingController:
         self.e_m += vx * math.sin(psi_mid) * dt
         self.psi_rad += wz * dt
 
+    def _disagrees(self, distance_m: float, heading_deg: float) -> str:
+        """Why a measurement after a blind stretch is not the face we lost ("" if it agrees)."""
+        c = self.config
+        blind = self._watch.blind_distance_m
+        if not self._have_state or blind < c.reacquire_after_m:
+            return ""
+        e = c.side_sign * (distance_m - c.d_des_m)
+        psi_deg = heading_deg
+        window = c.reacquire_window_m + c.reacquire_growth * blind
+        de, dpsi = e - self.e_m, psi_deg - math.degrees(self.psi_rad)
+        if abs(de) > window or abs(dpsi) > c.reacquire_window_deg:
+            return (f"plane at {distance_m:.3f} m, {heading_deg:+.1f} deg disagrees with dead reckoning "
+                    f"({de:+.3f} m, {dpsi:+.1f} deg) after {blind:.2f} m blind: ignored")
+        return ""
+
     def _set_from(self, distance_m: float, heading_deg: float) -> None:
         c = self.config
         self.e_m = c.side_sign * (distance_m - c.d_des_m)
@@ -194,6 +216,8 @@ class TrackingController:
                 reason, stop = distance_heading_danger(estimate.distance_m, estimate.heading_deg, c.safety)
                 if stop:
                     return self._stop(f"filtered {reason}")
+                if not reason:
+                    reason = self._disagrees(estimate.distance_m, estimate.heading_deg)
                 if reason:
                     absurd = f"filtered {reason}"
                 else:
@@ -202,8 +226,10 @@ class TrackingController:
                     sigma = math.sqrt(max(float(cov[3, 3]), 0.0)) if cov.shape == (4, 4) else 0.0
                     source = "filtered"
         elif wall is not None and not absurd:
-            self._set_from(wall.distance_m, wall.heading_deg)
-            source = "raw"
+            absurd = self._disagrees(wall.distance_m, wall.heading_deg)
+            if not absurd:
+                self._set_from(wall.distance_m, wall.heading_deg)
+                source = "raw"
         factor = 1.0
         notes: list[str] = []
         if source:
