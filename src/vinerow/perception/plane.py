@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +39,41 @@ PREEMPT_BLOCK = 64  # RANSAC scores a hypothesis on the sample in blocks of this
 PREEMPT_SIGMA = 2.0  # ... and drops it when its running count is this many sigmas below the best's
 MIN_SAMPLE = 1024  # below this the strided sample is redrawn from an exact count of the usable points
 _COLLINEAR_Q = 1e-10  # about lambda_mid / lambda_max of the inliers' covariance below this: a line, not a plane
+_MASK62 = (1 << 62) - 1
+_MASK64 = (1 << 64) - 1
+# rng=None: the seed word numpy.random.default_rng(0) would give (computed once; the fit is deterministic)
+_DEFAULT_WORD = int(np.random.default_rng(0).bit_generator.random_raw())
+# reference normal when there is none: read, never written, by the kernels (kept writeable: a read-only array
+# is another numba type, with its own compiled code)
+_NO_REF = np.zeros(3)
+
+
+def _seeds(word: int) -> tuple[int, int, int, int]:
+    """Four kernel seeds in [1, 2**62) from one 64-bit random word (splitmix64 steps; pure integer math).
+
+    One ``bit_generator.random_raw()`` call costs 0.2 us; ``Generator.integers(1, 2**62, size=3)`` cost 4.9 us
+    per fit (measured), a visible share of the per-call overhead on small clouds.
+    """
+    out = []
+    z = word
+    for _ in range(4):
+        z = (z + 0x9E3779B97F4A7C15) & _MASK64
+        x = z
+        x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+        x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK64
+        x ^= x >> 31
+        out.append((x & _MASK62) | 1)
+    return out[0], out[1], out[2], out[3]
+
+
+@lru_cache(maxsize=64)
+def _bounds_array(bounds: tuple[float, ...], dtype: str) -> NDArray[np.floating]:
+    """The six crop bounds as an array of the cloud's dtype, built once per (box, dtype).
+
+    A private cache of tiny arrays (at most 64 of 24-48 bytes): the kernels only read them, so sharing them
+    between calls and threads is safe (``lru_cache`` itself is thread-safe).  Not exposed to users.
+    """
+    return np.asarray(bounds, dtype=dtype)
 
 
 @dataclass(frozen=True)
@@ -107,31 +143,30 @@ def fit_plane(
     if not isinstance(config, PlaneConfig):
         raise ConfigError(f"config must be a PlaneConfig, got {type(config).__name__}")
     rows = as_point_rows(points)
-    if rng is None:
-        rng = np.random.default_rng(0)
+    word = _DEFAULT_WORD if rng is None else int(rng.bit_generator.random_raw())
+    seeds = _seeds(word)
     box = config.crop
-    bounds = np.asarray(box.bounds() if box is not None else NO_CROP_BOUNDS, dtype=rows.dtype)
+    bounds = _bounds_array(box.bounds() if box is not None else NO_CROP_BOUNDS, rows.dtype.char)
     n_raw = rows.shape[0]
-    seeds = rng.integers(1, 2**62, size=3)
 
     # 1. sample
     stride = max(1, n_raw // SAMPLE_SIZE)
     buf = np.empty((-(-n_raw // stride), 3), dtype=np.float32)
-    m = int(k.sample_strided(rows, bounds, stride, int(seeds[0]), buf)) if n_raw else 0
+    m = int(k.sample_strided(rows, bounds, stride, seeds[0], buf)) if n_raw else 0
     inside_exact: int | None = m if stride == 1 else None
     if m < MIN_SAMPLE and stride > 1:
         inside = int(k.count_inside(rows.reshape(-1), bounds))
         inside_exact = inside
         step = max(1, inside // SAMPLE_SIZE)
         buf = np.empty((-(-inside // step), 3), dtype=np.float32)
-        m = int(k.sample_every(rows, bounds, step, int(rng.integers(0, step)), buf)) if inside else 0
+        m = int(k.sample_every(rows, bounds, step, seeds[3] % step, buf)) if inside else 0
     if inside_exact is not None and inside_exact < 3:
         _raise_too_few(rows, box, inside_exact)
     xs = np.empty(m, np.float32)
     ys = np.empty(m, np.float32)
     zs = np.empty(m, np.float32)
     center = np.zeros(3)
-    k.shuffle_to_columns(buf, m, int(seeds[1]), xs, ys, zs, center)
+    k.shuffle_to_columns(buf, m, seeds[1], xs, ys, zs, center)
 
     # 2. RANSAC on the sample
     ref: NDArray[np.float64] | None = None
@@ -149,8 +184,8 @@ def fit_plane(
         float(config.threshold_m),
         float(config.confidence),
         int(config.max_iterations),
-        int(seeds[2]),
-        ref if ref is not None else np.zeros(3),
+        seeds[2],
+        ref if ref is not None else _NO_REF,
         cos_min,
         hyp,
         PREEMPT_BLOCK,
@@ -169,7 +204,7 @@ def fit_plane(
     res = np.zeros(8)
     k.refine_and_count(
         rows.reshape(-1), bounds, xs, ys, zs, m, hyp, t, center,
-        ref if ref is not None else np.zeros(3), cos_min, bool(config.refine), res,
+        ref if ref is not None else _NO_REF, cos_min, bool(config.refine), res,
     )  # fmt: skip
     inside = int(res[6])
     if inside < 3:  # the sample said otherwise; cannot happen, but never return a made-up plane
@@ -181,10 +216,11 @@ def fit_plane(
         raise PlaneNotFound(f"no consensus: the best plane has only {count} inliers at {t} m")
     plane = res[:4]
     sr2 = float(res[5])
-    normal = plane[:3] / np.linalg.norm(plane[:3])
-    offset = float(plane[3])
+    a, b, c, offset = float(plane[0]), float(plane[1]), float(plane[2]), float(plane[3])
+    inv = 1.0 / math.sqrt(a * a + b * b + c * c)
     if offset < 0:
-        normal, offset = -normal, -offset
+        inv, offset = -inv, -offset
+    normal = np.array((a * inv, b * inv, c * inv))
     rms = math.sqrt(max(sr2, 0.0) / count)
     return Plane(normal=normal, offset_m=offset, inliers=count, points=inside, rms_m=rms)
 
