@@ -428,3 +428,61 @@ def test_read_only_input() -> None:
     b = fit_plane(frame.points, rng=np.random.default_rng(2))
     np.testing.assert_array_equal(a.normal, b.normal)
     assert a.inliers == b.inliers
+
+
+# --- block census (boxes that keep little of the frame) -------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "box",
+    [
+        CropBox(),  # the thesis box: keeps ~40 % of the table frame (census path)
+        CropBox(z_m=(0.1, 1.0), y_m=(-0.6, 0.3), x_m=(-0.2, 0.1)),  # narrower: sparse sample + census
+        CropBox(z_m=(0.5, 0.9), y_m=(0.0, 0.3)),
+    ],
+)
+def test_census_path_equals_full_passes(shared_data: Path, box: CropBox, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The census path reads only the blocks holding a point inside the box: same plane, same counts."""
+    import vinerow.perception.plane as plane_module
+
+    points = read_pcd(shared_data / "table_scene_mug_stereo_textured.pcd")
+    results = []
+    for below in (0.0, 1.01):  # never / always take the census path
+        monkeypatch.setattr(plane_module, "CENSUS_BELOW", below)
+        results.append(fit_plane(points, PlaneConfig(crop=box), np.random.default_rng(7)))
+    full, census = results
+    np.testing.assert_array_equal(full.normal, census.normal)
+    assert (full.offset_m, full.inliers, full.points) == (census.offset_m, census.inliers, census.points)
+    assert census.rms_m == pytest.approx(full.rms_m, rel=1e-9)
+    assert census.points == int(crop_mask(points, box).sum())
+    assert abs(brute_force_inliers(points, census.normal, census.offset_m, 0.01, box) - census.inliers) <= 10
+
+
+def test_census_path_on_synthetic_blocks(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Points inside the box only in scattered blocks, the last block partial: every inlier is found."""
+    import vinerow.perception.plane as plane_module
+
+    rng = np.random.default_rng(3)
+    n = 100_003  # not a multiple of the block size
+    pts = np.full((n, 3), np.nan, np.float32)
+    pts[:, 2] = 5.0  # finite but outside the box (z < 1)
+    on = np.zeros(n, bool)
+    on[rng.choice(n, 3000, replace=False)] = True  # isolated points, spread over most blocks
+    on[n - 7 :] = True  # the partial last block
+    on[1280:1920] = True  # five whole blocks
+    k = int(on.sum())
+    plane = plane_points(rng, np.array([0.1, -0.2, 1.0]), -0.5, k, extent=0.2)
+    pts[on] = plane.astype(np.float32)
+    pts[~on, 0] = 0.0
+    pts[~on, 1] = 0.0
+    box = CropBox()
+    inside = int(crop_mask(pts, box).sum())
+    results = []
+    for below in (0.0, 1.01):
+        monkeypatch.setattr(plane_module, "CENSUS_BELOW", below)
+        results.append(fit_plane(pts, PlaneConfig(crop=box), np.random.default_rng(0)))
+    for p in results:
+        assert p.points == inside
+        assert p.inliers == inside
+    assert results[0].inliers == results[1].inliers
+    assert angle_deg(results[1].normal, np.array([0.1, -0.2, 1.0])) < 1e-3

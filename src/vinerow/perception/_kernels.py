@@ -396,6 +396,138 @@ def count_pass(flat, bounds, coef, bx, by, bz):  # type: ignore[no-untyped-def] 
 
 
 @_jit
+def census_blocks(flat, bounds, block, blocks):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Indices of the blocks of ``block`` consecutive points that hold a point inside the box.
+
+    Writes them in increasing order into ``blocks`` (int32, at least
+    ``ceil(N / block)``) and returns how many.  One light pass over the cloud
+    (0.21 ms on a 640x480 frame, about count_inside's cost); it pays for
+    itself when the box keeps little of the frame: :func:`moments_blocks`
+    and :func:`count_blocks` then read only the listed blocks (increasing
+    addresses, whole cache lines), which is exact because a block without a
+    point inside the box contributes nothing to any sum.  Branch-free: the
+    index is always stored and the length advances by the block's flag.
+    """
+    x0, x1, y0, y1, z0, z1 = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5]
+    n = flat.shape[0] // 3
+    nb = np.int64(0)
+    for q in range((n + block - 1) // block):
+        lo = q * block
+        hi = min(n, lo + block)
+        seg = flat[3 * lo : 3 * hi]  # a slice: non-negative indices, so the inner loop vectorises
+        c = np.int32(0)
+        for i in range(hi - lo):
+            x = seg[3 * i]
+            y = seg[3 * i + 1]
+            z = seg[3 * i + 2]
+            c |= np.int32((x > x0) & (x < x1) & (y > y0) & (y < y1) & (z > z0) & (z < z1))
+        blocks[nb] = q
+        nb += np.int64(c)
+    return nb
+
+
+@_jit
+def moments_blocks(flat, bounds, coef, acc, blocks, nb, block):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`moments_pass` over the listed blocks only (``blocks[:nb]`` from :func:`census_blocks`)."""
+    a = coef[0]
+    b = coef[1]
+    c = coef[2]
+    d = coef[3]
+    t = coef[4]
+    cx = coef[5]
+    cy = coef[6]
+    cz = coef[7]
+    x0, x1, y0, y1, z0, z1 = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5]
+    n = flat.shape[0] // 3
+    cnt = np.int32(0)
+    sx = sy = sz = sxx = sxy = sxz = syy = syz = szz = 0.0
+    for j in range(nb):
+        lo = blocks[j] * block
+        hi = min(n, lo + block)
+        seg = flat[3 * lo : 3 * hi]
+        for i in range(hi - lo):
+            x = seg[3 * i]
+            y = seg[3 * i + 1]
+            z = seg[3 * i + 2]
+            ok = (x > x0) & (x < x1) & (y > y0) & (y < y1) & (z > z0) & (z < z1)
+            r = a * x + b * y + c * z + d
+            m = ok & (abs(r) < t)
+            cnt += np.int32(m)
+            px = np.float64(x - cx) if m else 0.0
+            py = np.float64(y - cy) if m else 0.0
+            pz = np.float64(z - cz) if m else 0.0
+            sx += px
+            sy += py
+            sz += pz
+            sxx += px * px
+            sxy += px * py
+            sxz += px * pz
+            syy += py * py
+            syz += py * pz
+            szz += pz * pz
+    acc[0] = cnt
+    acc[1] = sx
+    acc[2] = sy
+    acc[3] = sz
+    acc[4] = sxx
+    acc[5] = sxy
+    acc[6] = sxz
+    acc[7] = syy
+    acc[8] = syz
+    acc[9] = szz
+    return cnt
+
+
+@_jit
+def count_blocks(flat, bounds, coef, bx, by, bz, blocks, nb, block):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`count_pass` over the listed blocks only (``blocks[:nb]`` from :func:`census_blocks`)."""
+    a = coef[0]
+    b = coef[1]
+    c = coef[2]
+    d = coef[3]
+    t = coef[4]
+    inf = coef[4] * np.inf
+    x0, x1, y0, y1, z0, z1 = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5]
+    n = flat.shape[0] // 3
+    cnt = np.int32(0)
+    inside = np.int32(0)
+    sr2 = 0.0
+    for j in range(nb):
+        lo = blocks[j] * block
+        hi = min(n, lo + block)
+        seg = flat[3 * lo : 3 * hi]
+        for i in range(hi - lo):
+            x = seg[3 * i]
+            y = seg[3 * i + 1]
+            z = seg[3 * i + 2]
+            okx = ((x > x0) & (x < x1)) if bx else (abs(x) < inf)
+            oky = ((y > y0) & (y < y1)) if by else (abs(y) < inf)
+            okz = ((z > z0) & (z < z1)) if bz else (abs(z) < inf)
+            ok = okx & oky & okz
+            r = a * x + b * y + c * z + d
+            m = ok & (abs(r) < t)
+            cnt += np.int32(m)
+            inside += np.int32(ok)
+            rr = np.float64(r) if m else 0.0
+            sr2 += rr * rr
+    return cnt, inside, sr2
+
+
+@_jit
+def _moments_any(flat, bounds, coef, acc, blocks, nb, block):  # type: ignore[no-untyped-def]  # pragma: no cover
+    if nb < 0:
+        return moments_pass(flat, bounds, coef, acc)
+    return moments_blocks(flat, bounds, coef, acc, blocks, nb, block)
+
+
+@_jit
+def _count_any(flat, bounds, coef, bx, by, bz, blocks, nb, block):  # type: ignore[no-untyped-def]  # pragma: no cover
+    if nb < 0:
+        return count_pass(flat, bounds, coef, bx, by, bz)
+    return count_blocks(flat, bounds, coef, bx, by, bz, blocks, nb, block)
+
+
+@_jit
 def sum_r2(acc, center, p):  # type: ignore[no-untyped-def]  # pragma: no cover
     """``Σ (n . x + d)²`` over the points summarised by ``acc``, for the plane ``p = (n, d)``.
 
@@ -474,7 +606,7 @@ def _angle_ok(p, ref, cos_min):  # type: ignore[no-untyped-def]  # pragma: no co
 
 
 @_jit
-def refine_and_count(flat, bounds, xs, ys, zs, m, hyp, threshold, center, ref, cos_min, refine, result):  # type: ignore[no-untyped-def]  # pragma: no cover
+def refine_and_count(flat, bounds, xs, ys, zs, m, hyp, threshold, center, ref, cos_min, refine, result, blocks, nb, block):  # type: ignore[no-untyped-def]  # noqa: E501  # pragma: no cover
     """Everything after RANSAC, in one compiled call (no Python overhead between the steps).
 
     With ``refine``: least-squares refits on the sample inliers while their
@@ -489,6 +621,10 @@ def refine_and_count(flat, bounds, xs, ys, zs, m, hyp, threshold, center, ref, c
     points inside the box, q`` (``q`` of :func:`plane_from_moments` for the
     full-cloud inliers of the first full pass, or for the sample inliers
     without ``refine``; near 0 or negative means collinear or coincident).
+
+    ``nb >= 0``: the full passes visit only ``blocks[:nb]`` (blocks of
+    ``block`` points holding a point inside the box, :func:`census_blocks`);
+    ``nb < 0``: the whole cloud.  Same results either way.
     """
     cur = hyp.copy()
     cand = np.empty(4)
@@ -522,24 +658,24 @@ def refine_and_count(flat, bounds, xs, ys, zs, m, hyp, threshold, center, ref, c
     q = 1.0
     if refine:
         acc_a = np.zeros(11)
-        count = moments_pass(flat, bounds, coef, acc_a)
+        count = _moments_any(flat, bounds, coef, acc_a, blocks, nb, block)
         sr2 = sum_r2(acc_a, center, cur)
         q = plane_from_moments(acc_a, center, cur, cand)
         inside = -1
         if q >= 0.0 and _angle_ok(cand, ref, cos_min):
             for i in range(4):
                 coef[i] = cand[i]
-            count_b, inside, sr2_b = count_pass(flat, bounds, coef, bx, by, bz)
+            count_b, inside, sr2_b = _count_any(flat, bounds, coef, bx, by, bz, blocks, nb, block)
             if count_b >= count:
                 best[:] = cand
                 count = count_b
                 sr2 = sr2_b
         if inside < 0:  # the refit was not usable: count the box with the RANSAC plane
-            count, inside, sr2 = count_pass(flat, bounds, coef, bx, by, bz)
+            count, inside, sr2 = _count_any(flat, bounds, coef, bx, by, bz, blocks, nb, block)
     else:  # one pass; the degeneracy test uses the sample inliers of the RANSAC plane
         moments_columns(xs, ys, zs, m, cur, threshold, center, acc)
         q = plane_from_moments(acc, center, cur, cand)
-        count, inside, sr2 = count_pass(flat, bounds, coef, bx, by, bz)
+        count, inside, sr2 = _count_any(flat, bounds, coef, bx, by, bz, blocks, nb, block)
     for i in range(4):
         result[i] = best[i]
     result[4] = count

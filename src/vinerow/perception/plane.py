@@ -38,6 +38,8 @@ SAMPLE_SIZE = 4096  # RANSAC sample (points); docs/perception.md: accuracy vs ti
 PREEMPT_BLOCK = 64  # RANSAC scores a hypothesis on the sample in blocks of this many points ...
 PREEMPT_SIGMA = 2.0  # ... and drops it when its running count is this many sigmas below the best's
 MIN_SAMPLE = 1024  # below this the strided sample is redrawn from an exact count of the usable points
+CENSUS_BLOCK = 128  # points per block of the block census (docs/perception.md: 128 beat 256 and 512)
+CENSUS_BELOW = 0.5  # block census when the sample says the box keeps less than this fraction of the cloud
 _COLLINEAR_Q = 1e-10  # about lambda_mid / lambda_max of the inliers' covariance below this: a line, not a plane
 _MASK62 = (1 << 62) - 1
 _MASK64 = (1 << 64) - 1
@@ -153,6 +155,7 @@ def fit_plane(
     stride = max(1, n_raw // SAMPLE_SIZE)
     buf = np.empty((-(-n_raw // stride), 3), dtype=np.float32)
     m = int(k.sample_strided(rows, bounds, stride, seeds[0], buf)) if n_raw else 0
+    kept = m / buf.shape[0] if n_raw else 1.0  # fraction of the strata whose draw was inside the box
     inside_exact: int | None = m if stride == 1 else None
     if m < MIN_SAMPLE and stride > 1:
         inside = int(k.count_inside(rows.reshape(-1), bounds))
@@ -200,11 +203,19 @@ def fit_plane(
         raise PlaneNotFound(f"all {m} sampled points are collinear or coincident: they define no plane")
     t = float(config.threshold_m)
 
-    # 3. refine on the sample, then full passes: inliers of the hypothesis, refit, recount
+    # 3. refine on the sample, then full passes: inliers of the hypothesis, refit, recount.  When the box keeps
+    # little of the cloud (the sample's kept fraction), one light census pass lists the blocks that hold a point
+    # inside the box and the two passes read only those (exact: the other blocks add nothing).
+    nb = -1
+    if box is not None and stride > 1 and kept < CENSUS_BELOW:
+        blocks = np.empty(-(-n_raw // CENSUS_BLOCK), np.int32)  # N / 32 bytes
+        nb = int(k.census_blocks(rows.reshape(-1), bounds, CENSUS_BLOCK, blocks))
+    else:
+        blocks = np.empty(1, np.int32)
     res = np.zeros(8)
     k.refine_and_count(
         rows.reshape(-1), bounds, xs, ys, zs, m, hyp, t, center,
-        ref if ref is not None else _NO_REF, cos_min, bool(config.refine), res,
+        ref if ref is not None else _NO_REF, cos_min, bool(config.refine), res, blocks, nb, CENSUS_BLOCK,
     )  # fmt: skip
     inside = int(res[6])
     if inside < 3:  # the sample said otherwise; cannot happen, but never return a made-up plane
