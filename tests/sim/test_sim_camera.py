@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vinerow.config import CameraMount
 from vinerow.errors import ConfigError
@@ -189,3 +191,28 @@ def test_long_face_segments_are_not_culled() -> None:
     w = World.from_spec(type(spec)(**{**spec.__dict__, "posts": NO_POSTS}))
     cloud = DepthCamera(crop=CropHint()).render(w, Pose2D(12.5, 0.8, 0.0))
     assert np.allclose(cloud[200:280, 300:340, 2], 0.31, atol=1e-4)
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(x=st.floats(3.0, 17.0), y=st.floats(0.75, 1.75), yaw_deg=st.floats(-40.0, 40.0), back=st.booleans())
+def test_every_point_lies_on_a_surface(x: float, y: float, yaw_deg: float, back: bool) -> None:
+    """Noise-free points, taken back to the world frame, lie on a canopy face, the ground or nothing else."""
+    from scipy.spatial.transform import Rotation
+
+    two_rows = block_spec(seed=0, rows=2, length_m=20.0, canopy=FLAT)
+    w = World.from_spec(type(two_rows)(**{**two_rows.__dict__, "posts": NO_POSTS}))
+    cam = DepthCamera(CameraConfig(width_px=160, height_px=120))
+    yaw = math.radians(yaw_deg) + (math.pi if back else 0.0)
+    pose = Pose2D(x, y, yaw)
+    cloud = cam.render(w, pose)
+    p = cloud.reshape(-1, 3).astype(np.float64)
+    p = p[np.isfinite(p[:, 2])]
+    assert len(p) > 0
+    base = Transform.from_mount(CameraMount()).apply(p)
+    world_pts = Rotation.from_euler("z", yaw).apply(base) + np.array([x, y, 0.0])
+    on_face0 = np.abs(world_pts[:, 1] - 0.2) < 1e-3  # row 0's left face
+    on_face1 = np.abs(world_pts[:, 1] - 2.3) < 1e-3  # row 1's right face
+    on_ground = np.abs(world_pts[:, 2]) < 1e-3
+    on_canopy = (on_face0 | on_face1) & (world_pts[:, 2] > 0.3 - 1e-3) & (world_pts[:, 2] < 2.5 + 1e-3)
+    assert np.all(on_canopy | on_ground)
+    assert np.all(p[:, 2] >= cam.config.min_range_m)
