@@ -223,6 +223,7 @@ def kernel_costs(points: np.ndarray, repeats: int) -> dict[str, float]:
     nobox = np.asarray(NO_CROP_BOUNDS, dtype=np.float32)
     coef = np.array([0.0, 0.0, -1.0, 0.6, THRESH, 0.0, 0.0, 0.6], dtype=np.float32)
     acc = np.zeros(11)
+    blocks = np.empty(flat.shape[0] // 3 // 128 + 1, np.int32)
 
     def med(fn) -> float:  # type: ignore[no-untyped-def]
         ts = []
@@ -244,7 +245,26 @@ def kernel_costs(points: np.ndarray, repeats: int) -> dict[str, float]:
         "moments_pass, thesis box (crop + distance + count + 9 sums)": med(
             lambda: kern.moments_pass(flat, bounds, coef, acc)
         ),
+        "census_blocks, thesis box (blocks of 128 points holding a point inside the box)": med(
+            lambda: kern.census_blocks(flat, bounds, 128, blocks)
+        ),
     }
+
+
+def call_overhead_us(repeats: int) -> float:
+    """Median time (us) of one fit of a 50-point cloud: the per-call Python and dispatch overhead."""
+    rng = np.random.default_rng(0)
+    tiny = np.column_stack([rng.uniform(-0.2, 0.2, (50, 2)), 0.5 + 0.001 * rng.standard_normal(50)])
+    tiny = tiny.astype(np.float32)
+    config = PlaneConfig()
+    for _ in range(200):
+        fit_plane(tiny, config, rng)
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fit_plane(tiny, config, rng)
+        ts.append((time.perf_counter() - t0) * 1e6)
+    return statistics.median(ts)
 
 
 def fmt(v: float, spec: str = ".3f") -> str:
@@ -404,6 +424,7 @@ def main() -> int:
     print(f"numpy-only version of the same algorithm (synthetic, crop): median {statistics.median(np_times):.1f} ms")
     for name, ms in costs.items():
         print(f"kernel: {name}: {ms:.3f} ms")
+    print(f"per-call overhead (fit of a 50-point cloud, median of 5000): {call_overhead_us(5000):.1f} us")
     frame_bytes = syn.nbytes
     print(
         f"peak extra memory of one fit (tracemalloc): {peak / 1024:.0f} KiB with crop, {peak_nocrop / 1024:.0f} KiB "

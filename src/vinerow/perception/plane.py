@@ -17,6 +17,10 @@ gives the same result record, at a fraction of the cost:
    covariance, then count the inliers of the refit; the candidate with more
    inliers is returned, with its exact full-cloud count and RMS.
 
+When the sample says the box keeps less than half of the cloud, one light
+census pass first lists the blocks of :data:`CENSUS_BLOCK` points that hold
+a point inside the box, and the two passes read only those (exact).
+
 See docs/perception.md for the measurements behind each step.
 """
 
