@@ -53,8 +53,8 @@ class LoopConfig:
     stopped_timeout_s: float = 4.0  # end the run after the robot has stood still this long under a stop command
     full_frames: bool = False  # render every pixel to full range (recording, ROS) instead of the crop's band
     parallel_render: bool = False  # split the rendering over numba threads (pays only on idle cores)
-    chassis_length_m: float = 1.01  # footprint: wheelbase + 2 wheel radii
-    chassis_width_m: float = 0.66  # footprint: track + wheel width
+    chassis_length_m: float | None = None  # footprint; None: wheelbase + 2 wheel radii of geometry (1.01 m)
+    chassis_width_m: float | None = None  # footprint; None: track + wheel width of geometry (0.66 m)
     camera: CameraConfig = field(default_factory=CameraConfig)
     mount: CameraMount = field(default_factory=CameraMount)
     geometry: RobotGeometry = field(default_factory=RobotGeometry)
@@ -62,8 +62,18 @@ class LoopConfig:
     def __post_init__(self) -> None:
         for name in ("physics_hz", "max_time_s", "stopped_timeout_s", "chassis_length_m", "chassis_width_m"):
             v = getattr(self, name)
+            if v is None and name.startswith("chassis"):
+                continue
             if not (math.isfinite(v) and v > 0):
                 raise SimulationError(f"LoopConfig.{name} must be positive, got {v!r}")
+
+    @property
+    def footprint_m(self) -> tuple[float, float]:
+        """(length, width) of the robot's footprint for the collision check."""
+        g = self.geometry
+        length = self.chassis_length_m if self.chassis_length_m is not None else g.wheelbase_m + 2 * g.wheel_radius_m
+        width = self.chassis_width_m if self.chassis_width_m is not None else g.track_m + g.wheel_width_m
+        return float(length), float(width)
 
 
 @dataclass
@@ -228,6 +238,7 @@ def run_closed_loop(
     end_s = float(face.s_m[-1])
     cloud = np.empty((config.camera.height_px, config.camera.width_px, 3), dtype=np.float32)
     timings = {"render_s": 0.0, "pipeline_s": 0.0, "vehicle_s": 0.0, "frames": 0}
+    foot_l, foot_w = config.footprint_m
     n = 0
     for n in range(n_max + 1):
         t = n * dt
@@ -283,7 +294,7 @@ def run_closed_loop(
         if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
             raise SimulationError(f"robot state diverged at t = {t:.2f} s")
         if n % 2 == 0:
-            what = collision_at(world, footprint_points(pose, config.chassis_length_m, config.chassis_width_m))
+            what = collision_at(world, footprint_points(pose, foot_l, foot_w))
             if what is not None:
                 collisions.append({"t_s": round(t + dt, 3), "x_m": pose.x_m, "y_m": pose.y_m, "with": what})
                 end_reason = "collision"

@@ -207,9 +207,9 @@ def run_scenario(
     filt = filter_name or sc.filter
     pipeline = build_pipeline(ctrl, filt, speed_mps, w, np.random.default_rng([seed, 1]), mission=mission)
     start = w.start_pose(along_m=sc.start_along_m)
-    robot = SimRobot(SimRobotConfig(), start=start, rng=np.random.default_rng([seed, 2]))
-    arbiter = Arbiter.autonomous()
     cfg = LoopConfig(camera=camera or sc.camera, max_time_s=max_time_s or sc.max_time_s, full_frames=full_frames)
+    robot = SimRobot(SimRobotConfig(geometry=cfg.geometry), start=start, rng=np.random.default_rng([seed, 2]))
+    arbiter = Arbiter.autonomous(geometry=cfg.geometry)
     result = run_closed_loop(w, pipeline, arbiter, robot, rng, cfg, progress=progress, frame_hook=frame_hook,
                              clock=time.perf_counter, mission=mission)
     result.metrics["scenario"] = name
