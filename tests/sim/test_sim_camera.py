@@ -17,7 +17,7 @@ from vinerow.sim.camera import CameraConfig, CropHint, DepthCamera
 from vinerow.sim.world import CanopySpec, PostSpec, World, block_spec
 
 FLAT = CanopySpec(thickness_m=(0.4, 0.4), bottom_m=(0.3, 0.3), top_m=(2.5, 2.5), porosity=0.0, relief_m=0.0)
-NO_POSTS = PostSpec(spacing_m=100.0, vine_spacing_m=0.0)
+NO_POSTS = PostSpec(spacing_m=100.0, vine_spacing_m=0.0, end_posts=False)
 
 
 def _flat_world() -> World:
