@@ -81,7 +81,8 @@ class TrackingConfig:
     min_speed_factor: float = 0.3  # the speed never falls below this fraction while tracking
     # re-acquisition after a gap: after reacquire_after_m without a measurement, a plane must agree with the
     # dead-reckoned state (through a gap the camera sees gap edges, trunks and posts that are not the face)
-    reacquire_after_m: float = 0.3
+    reacquire_after_m: float = 0.1
+    reacquire_probation_m: float = 0.3  # planes must agree over this much travel before the state follows them
     reacquire_window_m: float = 0.10  # |e_measured - e_dead_reckoned| allowed, plus reacquire_growth per blind metre
     reacquire_growth: float = 0.03
     reacquire_window_deg: float = 10.0
@@ -90,7 +91,8 @@ class TrackingConfig:
     def __post_init__(self) -> None:
         for name in ("d_des_m", "speed_mps", "wheelbase_m", "track_m", "k_psi_per_m", "k_e_per_m", "integral_limit_m2",
                      "integral_band_m", "max_approach_deg", "slow_error_m", "min_speed_factor",
-                     "reacquire_after_m", "reacquire_window_m", "reacquire_window_deg"):
+                     "reacquire_after_m", "reacquire_window_m", "reacquire_window_deg",
+                     "reacquire_probation_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"TrackingConfig.{name} must be a positive finite number, got {v!r}")
@@ -140,6 +142,7 @@ class TrackingController:
         self.integral_m2 = 0.0
         self._cmd = STOP_COMMAND
         self._have_state = False
+        self._probation_m: float | None = None
 
     def _propagate(self, dt: float) -> None:
         """Dead-reckon e and psi over dt with the last command (straight wall)."""
@@ -150,11 +153,11 @@ class TrackingController:
         self.e_m += vx * math.sin(psi_mid) * dt
         self.psi_rad += wz * dt
 
-    def _disagrees(self, distance_m: float, heading_deg: float) -> str:
+    def _disagrees(self, distance_m: float, heading_deg: float, force: bool = False) -> str:
         """Why a measurement after a blind stretch is not the face we lost ("" if it agrees)."""
         c = self.config
         blind = self._watch.blind_distance_m
-        if not self._have_state or blind < c.reacquire_after_m:
+        if not self._have_state or (blind < c.reacquire_after_m and not force):
             return ""
         e = c.side_sign * (distance_m - c.d_des_m)
         psi_deg = heading_deg
@@ -204,32 +207,51 @@ class TrackingController:
         if blocked:
             return self._stop(blocked)
         absurd = ""
+        raw_ok = False
         if wall is not None:
             reason, stop = watch.screen(wall)
             if stop:
                 return self._stop(reason)
             absurd = reason
+            raw_ok = not reason
+        # candidate measurement: the filtered estimate, else the raw wall
+        cand: tuple[str, float, float, float] | None = None
+        if estimate is not None and estimate.measured and not absurd:
+            reason, stop = distance_heading_danger(estimate.distance_m, estimate.heading_deg, c.safety)
+            if stop:
+                return self._stop(f"filtered {reason}")
+            if reason:
+                absurd = f"filtered {reason}"
+            else:
+                cov = estimate.covariance
+                sig = math.sqrt(max(float(cov[3, 3]), 0.0)) if cov.shape == (4, 4) else 0.0
+                cand = ("filtered", estimate.distance_m, estimate.heading_deg, sig)
+        blind = watch.blind_distance_m >= c.reacquire_after_m and self._have_state
+        reacquiring = blind or self._probation_m is not None
+        if cand is None and wall is not None and raw_ok and (estimate is None or reacquiring):
+            # no filter, or the filter still rejects a face that the raw plane shows
+            cand = ("raw", wall.distance_m, wall.heading_deg, 0.0)
         source = ""
         sigma = 0.0
-        if estimate is not None:
-            if estimate.measured and not absurd:
-                reason, stop = distance_heading_danger(estimate.distance_m, estimate.heading_deg, c.safety)
-                if stop:
-                    return self._stop(f"filtered {reason}")
-                if not reason:
-                    reason = self._disagrees(estimate.distance_m, estimate.heading_deg)
-                if reason:
-                    absurd = f"filtered {reason}"
-                else:
-                    self._set_from(estimate.distance_m, estimate.heading_deg)
-                    cov = estimate.covariance
-                    sigma = math.sqrt(max(float(cov[3, 3]), 0.0)) if cov.shape == (4, 4) else 0.0
-                    source = "filtered"
-        elif wall is not None and not absurd:
-            absurd = self._disagrees(wall.distance_m, wall.heading_deg)
-            if not absurd:
-                self._set_from(wall.distance_m, wall.heading_deg)
-                source = "raw"
+        if cand is not None and reacquiring:
+            # re-acquisition: the raw plane (if any) and the candidate must agree with dead reckoning,
+            # over reacquire_probation_m of travel, before the state follows the measurements again
+            why = self._disagrees(cand[1], cand[2], force=True)
+            if not why and wall is not None and raw_ok:
+                why = self._disagrees(wall.distance_m, wall.heading_deg, force=True)
+            if why:
+                self._probation_m = 0.0
+                absurd = why
+                cand = None
+            else:
+                self._probation_m = (self._probation_m or 0.0) + abs(self._cmd.vx_mps) * dt
+                if self._probation_m < c.reacquire_probation_m:
+                    absurd = f"re-acquiring the face: {self._probation_m:.2f} of {c.reacquire_probation_m:g} m agree"
+                    cand = None
+        if cand is not None:
+            self._probation_m = None
+            source, d_m, h_deg, sigma = cand
+            self._set_from(d_m, h_deg)
         factor = 1.0
         notes: list[str] = []
         if source:
