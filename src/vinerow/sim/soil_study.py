@@ -439,6 +439,7 @@ def torque_distribution_run(
     dt_s: float = 0.05,
     seed: int = 0,
     slip_noise: float = 0.02,
+    max_rim_speed_mps: float = 1.0,
 ) -> TorqueDriveResult:
     """Drive ``distance_m`` at ``speed_mps`` (PI speed control of the total torque) towing ``tow_n``.
 
@@ -453,7 +454,7 @@ def torque_distribution_run(
         raise ConfigError(f"unknown strategy {strategy!r}")
     g = geometry or RobotGeometry()
     loads = [g.mass_kg * GRAVITY_M_S2 / 4.0] * 4
-    drive = TorqueDrive(g, soils, loads, speed_mps)
+    drive = TorqueDrive(g, soils, loads, speed_mps, max_rim_speed_mps)
     rng = np.random.default_rng([seed, 66])
     shares = np.full(4, 0.25)
     if strategy == "min_power":
