@@ -5,9 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import tempfile
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -78,9 +81,96 @@ def to_jsonable(obj: Any) -> Any:
     return _jsonable(obj)
 
 
-def ensure_out_dir(path: Path) -> Path:
-    """Create an output folder; refuse a path that is an existing file."""
+def ensure_out_dir(path: Path, flag: str = "--out") -> Path:
+    """Create an output folder and check that a file can be written in it.
+
+    Called BEFORE the work starts, so that a bad ``--out`` costs nothing: a path
+    that is an existing file, a folder that cannot be created (missing parent
+    on a read-only file system, /proc, ...) or a folder that refuses a file
+    raise :class:`InputError` with one line naming the flag.
+    """
     if path.exists() and not path.is_dir():
-        raise InputError(f"--out {path} exists and is not a folder")
-    path.mkdir(parents=True, exist_ok=True)
+        raise InputError(f"{flag} {path} exists and is not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        # os.access is no use as root or on read-only mounts: try a real file.
+        fd, probe = tempfile.mkstemp(prefix=".vinerow-probe-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise InputError(f"{flag} {path}: cannot write there ({exc.strerror or exc})") from None
     return path
+
+
+def check_out_dir(path: Path, flag: str = "--out") -> Path:
+    """Check, BEFORE the work starts and without creating anything, that ``path`` can become an output folder.
+
+    The path must be a folder or not exist yet; its nearest existing ancestor
+    must be a folder in which a file can be created (tried for real: os.access
+    says yes to root and on read-only mounts).  Raises :class:`InputError`.
+    """
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{flag} {path} exists and is not a folder")
+    probe_dir = path.absolute()
+    while not probe_dir.exists():
+        probe_dir = probe_dir.parent
+    if not probe_dir.is_dir():
+        raise InputError(f"{flag} {path}: {probe_dir} is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".vinerow-probe-", dir=probe_dir)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise InputError(f"{flag} {path}: cannot write in {probe_dir} ({exc.strerror or exc})") from None
+    return path
+
+
+# Extensions matplotlib's Agg/PDF/SVG/PS backends write (Figure.canvas.get_supported_filetypes()).
+PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp", "pgf")
+
+
+def check_plot_path(path: Path, flag: str = "--plot") -> Path:
+    """Refuse a plot path that cannot be written, before any work is done."""
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix not in PLOT_FORMATS:
+        raise InputError(f"{flag} {path}: unknown image format {suffix or '(no extension)'!r}; "
+                         f"use one of {', '.join(PLOT_FORMATS)}")
+    if path.is_dir():
+        raise InputError(f"{flag} {path} is a folder")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{flag} {path}: folder {parent} does not exist")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise InputError(f"{flag} {path}: not writable")
+    return path
+
+
+def progress_bar(*, total: float | None, desc: str, unit: str, enabled: bool = True, **kwargs: Any) -> Any:
+    """A tqdm bar on stderr that stays readable in logs and pipes.
+
+    On a terminal: redrawn at most twice a second and wiped when done.  When
+    stderr is a file or a pipe (``vinerow sim 2> log.txt``, CI): plain ASCII,
+    redrawn at most every 15 s and left as one final line, so a log gets a
+    handful of carriage returns instead of thousands.
+    """
+    from tqdm import tqdm
+
+    tty = sys.stderr.isatty()
+    interval = 0.5 if tty else 15.0
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=not enabled, leave=not tty,
+                mininterval=interval, maxinterval=max(interval, 10.0), ascii=None if tty else True,
+                dynamic_ncols=tty, ncols=None if tty else 80, **kwargs)
+
+
+def check_choice(value: str | None, known: Iterable[str], what: str, flag: str) -> None:
+    """Refuse an unknown name before any work starts (one line listing the known names)."""
+    names = tuple(known)
+    if value is not None and value not in names:
+        raise InputError(f"{flag}: unknown {what} {value!r}; known: {', '.join(names)}")
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are ONE line on stderr (exit status 2), pointing to --help."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")

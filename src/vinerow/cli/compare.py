@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from vinerow.cli._common import nonnegative_int, positive_float, print_json
+from vinerow.cli._common import check_choice, check_out_dir, nonnegative_int, positive_float, print_json
 
 DESCRIPTION = """\
 Run each controller (with its filter) on each scenario of the suite, in closed loop in the
@@ -52,21 +52,27 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from vinerow.errors import ConfigError
     from vinerow.io.report import compare_table, write_compare
-    from vinerow.sim.scenarios import get_scenario, run_scenario
+    from vinerow.sim.scenarios import CONTROLLERS, FILTERS, get_scenario, run_scenario
 
+    # Every name and --out are checked before the first run: a typo in the last pair costs nothing.
     pairs = []
     for text in args.runs:
         controller, _, filt = text.partition("/")
+        check_choice(controller, CONTROLLERS, "controller", f"--runs {text}")
+        check_choice(filt or "thesis", FILTERS, "filter", f"--runs {text}")
         pairs.append((controller, filt or "thesis"))
     for name in args.scenarios:
         get_scenario(name)
         if get_scenario(name).mission:
             raise ConfigError(f"compare runs single-row scenarios; {name!r} is a whole-block mission")
-    rows = []
+    check_out_dir(args.out)
+    rows: list[dict[str, Any]] = []
+    total = len(args.scenarios) * len(pairs)
     for name in args.scenarios:
         for controller, filt in pairs:
             if not args.json:
-                print(f"running {name} with {controller}/{filt} ...", file=sys.stderr, flush=True)
+                print(f"[{len(rows) + 1}/{total}] running {name} with {controller}/{filt} ...", file=sys.stderr,
+                      flush=True)
             res = run_scenario(name, seed=args.seed, controller=controller, filter_name=filt, speed_mps=args.speed,
                                max_time_s=args.max_time)
             rows.append({k: res.metrics.get(k) for k in (

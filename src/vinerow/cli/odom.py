@@ -7,7 +7,7 @@ import math
 import sys
 from pathlib import Path
 
-from vinerow.cli._common import existing_file, print_json
+from vinerow.cli._common import check_plot_path, existing_file, print_json
 from vinerow.errors import InputError
 from vinerow.estimation.odometry import CSV_HEADER, OdometryResult, odometry_from_lines
 
@@ -60,6 +60,8 @@ def _plot(result: OdometryResult, path: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     path: Path = args.file
+    if args.plot is not None:
+        check_plot_path(args.plot)  # before the work: a bad --plot loses nothing
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

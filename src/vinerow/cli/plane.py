@@ -65,6 +65,9 @@ def config_from_args(args: argparse.Namespace) -> PlaneConfig:
     """The :class:`PlaneConfig` the arguments ask for (raises ConfigError for inconsistent ones)."""
     if args.no_crop and (args.crop_z is not None or args.crop_y is not None):
         raise ConfigError("--no-crop cannot be combined with --crop-z or --crop-y")
+    for flag, pair in (("--crop-z", args.crop_z), ("--crop-y", args.crop_y)):
+        if pair is not None and not pair[0] < pair[1]:
+            raise ConfigError(f"{flag} MIN MAX needs min < max, got {pair[0]:g} {pair[1]:g}")
     crop: CropBox | None = None
     if not args.no_crop:
         default = CropBox()

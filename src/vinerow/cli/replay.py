@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
-from vinerow.cli._common import ensure_out_dir, finite_float, nonnegative_int, positive_float, print_json
+from vinerow.cli._common import (
+    check_out_dir,
+    ensure_out_dir,
+    finite_float,
+    nonnegative_int,
+    positive_float,
+    print_json,
+    progress_bar,
+)
+from vinerow.errors import BagError
 
 DESCRIPTION = """\
 Replay a recorded bag without ROS: read ROS 1 .bag files or ROS 2 bags (a bag folder, or a
@@ -45,18 +53,26 @@ def plane_config_from_args(args: argparse.Namespace) -> Any:
     return config_from_args(args)
 
 
-def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
+def default_out_dir(bag: Path) -> Path:
+    """``run.bag`` -> ``run_replay/`` beside it (a ROS 2 bag folder ``run/`` -> ``run_replay/``)."""
+    bag = Path(bag)
+    name = bag.name.split(".")[0] or "bag"
+    return bag.parent / f"{name}_replay"
 
+
+def run(args: argparse.Namespace) -> int:
     from vinerow.io.replay import replay_bag, write_outputs
 
     config = plane_config_from_args(args)
+    if not args.bag.exists():
+        raise BagError(f"{args.bag}: no such bag")
+    # The output folder is checked before the replay (a bad --out loses no work) and made after it.
+    out_dir = check_out_dir(args.out if args.out is not None else default_out_dir(args.bag))
     bar: Any = None
 
     def on_start(report: Any) -> None:
         nonlocal bar
-        bar = tqdm(total=report.expected, unit="frame", desc=report.topic, file=sys.stderr,
-                   disable=args.no_progress, leave=False)
+        bar = progress_bar(total=report.expected, unit="frame", desc=report.topic, enabled=not args.no_progress)
 
     def progress(_frame: Any) -> None:
         if bar is not None:
@@ -68,7 +84,6 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    out_dir = args.out if args.out is not None else args.bag.parent / f"{args.bag.name.split('.')[0]}_replay"
     outputs = write_outputs(result, ensure_out_dir(out_dir))
     summary = result.summary()
     summary["outputs"] = {"csv": str(outputs.csv), "plot": str(outputs.plot), "mcap": str(outputs.mcap)}

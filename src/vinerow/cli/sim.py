@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
-from vinerow.cli._common import existing_file, nonnegative_int, positive_float, print_json
+from vinerow.cli._common import (
+    check_choice,
+    check_out_dir,
+    existing_file,
+    nonnegative_int,
+    positive_float,
+    print_json,
+    progress_bar,
+)
+from vinerow.errors import InputError
 
 DEFAULT_OUT = Path("vinerow-sim")
 
@@ -75,23 +83,28 @@ def run(args: argparse.Namespace) -> int:
         return run_sim_bridge(args)
     from vinerow.io.report import write_run
     from vinerow.sim.metrics import metrics_table
-    from vinerow.sim.scenarios import get_scenario, run_scenario
+    from vinerow.sim.scenarios import CONTROLLERS, FILTERS, get_scenario, run_scenario
     from vinerow.sim.world import load_world
 
-    get_scenario(args.scenario)  # unknown names fail before any work
-    world = load_world(args.world) if args.world is not None else None
+    # Everything that can be refused is refused before the run: a bad name or --out costs nothing.
+    get_scenario(args.scenario)
+    check_choice(args.controller, (*CONTROLLERS, "mission"), "controller", "--controller")
+    check_choice(args.filter, FILTERS, "filter", "--filter")
+    world = _load_world(args.world, load_world) if args.world is not None else None
+    out_dir: Path | None = args.out if args.out is not None else (None if args.json else DEFAULT_OUT)
+    if out_dir is not None:
+        check_out_dir(out_dir)
     bar = None
     progress = None
     if not args.json and not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=100, file=sys.stderr, unit="%", desc="simulating", leave=False,
-                   bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}")
+        bar = progress_bar(total=100, desc="simulating", unit="%",
+                           bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}")
 
         def progress(t_s: float, total_s: float) -> None:
             assert bar is not None
-            bar.n = min(100, int(100 * t_s / total_s)) if total_s > 0 else 100
-            bar.refresh()
+            done = min(100, int(100 * t_s / total_s)) if total_s > 0 else 100
+            if done > bar.n:
+                bar.update(done - bar.n)  # update() honours mininterval; refresh() would redraw every call
     try:
         result = run_scenario(args.scenario, seed=args.seed, controller=args.controller, filter_name=args.filter,
                               speed_mps=args.speed, world=world, max_time_s=args.max_time,
@@ -99,7 +112,6 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    out_dir: Path | None = args.out if args.out is not None else (None if args.json else DEFAULT_OUT)
     paths = write_run(result, out_dir) if out_dir is not None else {}
     if args.json:
         print_json(result.metrics)
@@ -109,3 +121,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"\nreport: {paths['report'].resolve()}")
             print(f"files:  {', '.join(p.name for p in paths.values())} in {out_dir.resolve()}")
     return 1 if result.metrics.get("collisions", 0) else 0
+
+
+def _load_world(path: Path, load_world: Any) -> Any:
+    """``load_world`` with a binary or non-UTF-8 file refused in one line (the loader lets UnicodeDecodeError out)."""
+    try:
+        return load_world(path)
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a world file (not UTF-8 text; expected JSON, docs/world-format.md)") from None

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from vinerow.cli._common import finite_float, print_json
+from vinerow.cli._common import check_plot_path, finite_float, print_json
 from vinerow.errors import ConfigError, InputError, SoilError
 
 DESCRIPTION = """\
@@ -44,8 +44,9 @@ def register(subparsers: Any) -> None:
         metavar="n,kc,kphi,c,phi_deg,K",
         help="custom soil: six comma-separated numbers (kN/m^(n+1), kN/m^(n+2), kPa, degrees, m)",
     )
-    p.add_argument("--density", type=finite_float, default=1600.0, metavar="KG_M3",
-                   help="bulk density of a --soil-params soil, for bulldozing (default 1600)")
+    p.add_argument("--density", type=finite_float, default=None, metavar="KG_M3",
+                   help="bulk density of a --soil-params soil, for bulldozing (default 1600; table soils "
+                        "carry their own)")
     p.add_argument("--radius", type=finite_float, required=True, metavar="R", help="wheel radius in metres")
     p.add_argument("--width", type=finite_float, required=True, metavar="B", help="wheel width in metres")
     p.add_argument("--load", type=finite_float, required=True, metavar="W", help="vertical wheel load in newtons")
@@ -79,7 +80,12 @@ def run(args: argparse.Namespace) -> int:
     from vinerow.terramechanics.soils import get_soil
     from vinerow.terramechanics.wheel import WheelModel, equilibrium_slip, wheel_forces
 
-    soil = get_soil(args.soil) if args.soil is not None else parse_soil_params(args.soil_params, args.density)
+    if args.soil is not None and args.density is not None:
+        raise ConfigError("--density applies to --soil-params only; a table soil (--soil) has its own density")
+    if args.plot is not None:
+        check_plot_path(args.plot)  # before the work: a bad --plot loses nothing
+    density = 1600.0 if args.density is None else args.density
+    soil = get_soil(args.soil) if args.soil is not None else parse_soil_params(args.soil_params, density)
     model = WheelModel(c1=args.c1, c2=args.c2)
     if not abs(args.slip_angle) < 90.0:
         raise ConfigError(f"--slip-angle must be in (-90, 90) degrees, got {args.slip_angle}")

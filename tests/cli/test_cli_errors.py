@@ -1,0 +1,249 @@
+"""Bad input at the command line: one line on stderr, a non-zero status, no traceback, and no work lost.
+
+Each test here is a case a first user hit: argparse's multi-line usage dumps, a bad ``--out`` found only
+after a whole simulation, a binary world file's traceback, a typo in the last ``compare`` pair, a
+``--plot`` with an unknown extension after the work was done, a write error on stdout.
+"""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from vinerow.cli import main
+from vinerow.io.bags import write_cloud_bag
+
+ROOT = Path(__file__).resolve().parents[2]
+PCD = ROOT.parent / "shared" / "data" / "sac_plane_test.pcd"
+TERRA = ["terra", "--soil", "sandy loam", "--radius", "0.13", "--width", "0.08", "--load", "147", "--slip", "0.2"]
+
+
+def one_line_error(capsys: pytest.CaptureFixture[str], *fragments: str) -> str:
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    for f in fragments:
+        assert f in lines[0], lines[0]
+    return lines[0]
+
+
+def no_run(*_args: Any, **_kwargs: Any) -> Any:
+    raise AssertionError("the work started although the arguments were bad")
+
+
+def small_bag(path: Path) -> Path:
+    x, y = np.meshgrid(np.linspace(-0.3, 0.3, 40), np.linspace(-0.4, 0.2, 30))
+    cloud = np.stack([x, y, 0.6 + 0.1 * x], axis=-1).astype(np.float32)
+    return write_cloud_bag(path, [(1.0 + i / 30.0, cloud) for i in range(3)])
+
+
+# ---- argument errors are one line -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["plane", "x.pcd", "--seed", "-1"], "--seed"),
+        (["plane", "x.pcd", "--threshold", "nan"], "finite"),
+        (["odom", "/nonexistent/enc.csv"], "no such file"),
+        (["sim", "--speed", "-1"], "must be positive"),
+        (["sim", "--world", "/nonexistent/w.json"], "no such file"),
+        (["terra", "--soil", "sandy loam"], "required"),
+        (["replay"], "BAG"),
+        (["nosuchcommand"], "invalid choice"),
+    ],
+)
+def test_argument_errors_are_one_line(argv: list[str], fragment: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    one_line_error(capsys, fragment, "--help")
+
+
+def test_no_command_prints_help_and_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([]) == 2
+    out = capsys.readouterr().out
+    assert "COMMAND" in out
+    assert "docs/cli.md" in out
+
+
+# ---- sim ---------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    ("extra", "fragments"),
+    [
+        (["--controller", "magic"], ("unknown controller", "thesis, tracking, mission")),
+        (["--filter", "magic"], ("unknown filter", "cv")),
+    ],
+)
+def test_sim_bad_names_refused_before_the_run(extra: list[str], fragments: tuple[str, ...],
+                                              monkeypatch: pytest.MonkeyPatch,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr("vinerow.sim.scenarios.run_scenario", no_run)
+    assert main(["sim", *extra]) == 2
+    one_line_error(capsys, *fragments)
+
+
+def test_sim_out_is_a_file_refused_before_the_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr("vinerow.sim.scenarios.run_scenario", no_run)
+    f = tmp_path / "afile"
+    f.write_text("x")
+    assert main(["sim", "--out", str(f)]) == 2
+    one_line_error(capsys, "--out", "not a folder")
+    assert main(["sim", "--out", str(f / "sub")]) == 2  # below a file
+    one_line_error(capsys, "--out", "not a folder")
+
+
+def test_sim_unwritable_out_refused_before_the_run(monkeypatch: pytest.MonkeyPatch,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr("vinerow.sim.scenarios.run_scenario", no_run)
+    assert main(["sim", "--out", "/proc/vinerow-cannot-be-here"]) == 2  # nothing can be created in /proc
+    one_line_error(capsys, "--out", "cannot write")
+
+
+def test_sim_binary_world_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    w = tmp_path / "world.json"
+    w.write_bytes(bytes(range(128, 256)) * 10)
+    assert main(["sim", "--world", str(w), "--json"]) == 2
+    one_line_error(capsys, "not a world file")
+
+
+def test_sim_progress_in_a_log_is_a_few_lines_not_thousands(tmp_path: Path) -> None:
+    err = tmp_path / "err.txt"
+    with err.open("wb") as f:
+        proc = subprocess.run(
+            [sys.executable, "-m", "vinerow", "sim", "--scenario", "straight", "--max-time", "6",
+             "--out", str(tmp_path / "run")],
+            stdout=subprocess.PIPE, stderr=f, cwd=ROOT, check=False, timeout=300,
+        )
+    assert proc.returncode == 0
+    text = err.read_bytes()
+    assert b"simulating" in text
+    assert text.count(b"\r") <= 6, text
+    assert b"\x1b" not in text  # no terminal escapes in a log
+    assert b"lateral_error_rms_m" in proc.stdout
+
+
+# ---- replay ------------------------------------------------------------------------------------------------
+
+def test_replay_bad_out_refused_before_the_replay(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    bag = small_bag(tmp_path / "run.bag")
+    monkeypatch.setattr("vinerow.io.replay.replay_bag", no_run)
+    assert main(["replay", str(bag), "--out", "/proc/vinerow-cannot-be-here", "--no-progress"]) == 2
+    one_line_error(capsys, "--out", "cannot write")
+    f = tmp_path / "afile"
+    f.write_text("x")
+    assert main(["replay", str(bag), "--out", str(f / "sub"), "--no-progress"]) == 2
+    one_line_error(capsys, "--out", "not a folder")
+
+
+def test_replay_missing_bag_creates_no_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    assert main(["replay", str(tmp_path / "missing.bag"), "--out", str(out)]) == 2
+    one_line_error(capsys, "no such bag")
+    assert not out.exists()
+
+
+def test_replay_default_out_beside_the_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = small_bag(tmp_path / "field.day1.bag")
+    assert main(["replay", str(bag), "--no-progress"]) == 0
+    assert (tmp_path / "field_replay" / "frames.csv").is_file()
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("cmd", ["plane", "replay"])
+@pytest.mark.parametrize("flag", ["--crop-z", "--crop-y"])
+def test_reversed_crop_range_names_the_flag(cmd: str, flag: str, tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    target = str(PCD) if cmd == "plane" else str(small_bag(tmp_path / "r.bag"))
+    assert main([cmd, target, flag, "1.0", "0.1", "--json"]) == 2
+    one_line_error(capsys, flag, "min < max")
+
+
+# ---- compare -----------------------------------------------------------------------------------------------
+
+def test_compare_typo_in_last_pair_refused_before_any_run(monkeypatch: pytest.MonkeyPatch,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr("vinerow.sim.scenarios.run_scenario", no_run)
+    assert main(["compare", "--runs", "thesis/thesis", "trackin/cv"]) == 2
+    one_line_error(capsys, "trackin/cv", "unknown controller")
+    assert main(["compare", "--runs", "tracking/kalman"]) == 2
+    one_line_error(capsys, "unknown filter")
+
+
+def test_compare_out_file_refused_before_any_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr("vinerow.sim.scenarios.run_scenario", no_run)
+    f = tmp_path / "afile"
+    f.write_text("x")
+    assert main(["compare", "--scenarios", "straight", "--out", str(f)]) == 2
+    one_line_error(capsys, "--out", "not a folder")
+
+
+# ---- odom and terra: --plot is checked first ---------------------------------------------------------------
+
+def test_odom_bad_plot_refused_before_reading(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "enc.csv"
+    log.write_text("stamp,RL,RR,FR,FL,mode,steer\n0,0,0,0,0,2wd,0\n1,100,100,100,100,2wd,0\n")
+    monkeypatch.setattr("vinerow.cli.odom.odometry_from_lines", no_run)
+    assert main(["odom", str(log), "--plot", str(tmp_path / "path.foo")]) == 2
+    one_line_error(capsys, "--plot", "unknown image format")
+    assert main(["odom", str(log), "--plot", str(tmp_path / "nodir" / "path.png")]) == 2
+    one_line_error(capsys, "--plot", "does not exist")
+    assert main(["odom", str(log), "--plot", str(tmp_path)]) == 2
+    one_line_error(capsys, "--plot")
+
+
+def test_terra_bad_plot_refused_before_the_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([*TERRA, "--plot", str(tmp_path / "curves")]) == 2
+    one_line_error(capsys, "--plot", "no extension")
+    assert not (tmp_path / "curves").exists()
+
+
+def test_terra_density_only_with_custom_soil(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([*TERRA, "--density", "1800"]) == 2
+    one_line_error(capsys, "--density", "--soil-params")
+    assert main(["terra", "--soil-params", "0.7,5.27,1515.04,1.72,29,0.025", "--radius", "0.13", "--width", "0.2",
+                 "--load", "147", "--slip", "0.2", "--density", "1800", "--json"]) == 0
+    capsys.readouterr()
+
+
+# ---- stdout failures ---------------------------------------------------------------------------------------
+
+class _FailingStdout(io.StringIO):
+    def __init__(self, exc: OSError) -> None:
+        super().__init__()
+        self.exc = exc
+
+    def write(self, s: str) -> int:
+        raise self.exc
+
+
+def test_disk_full_on_stdout_is_one_line_status_1(monkeypatch: pytest.MonkeyPatch,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr(sys, "stdout", _FailingStdout(OSError(28, "No space left on device")))
+    assert main(["ros", "urdf"]) == 1
+    one_line_error(capsys, "No space left on device")
+
+
+def test_broken_pipe_is_quiet_status_0(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr(sys, "stdout", _FailingStdout(BrokenPipeError(32, "Broken pipe")))
+    assert main(["ros", "urdf"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_pipe_into_head_exits_0_without_traceback() -> None:
+    proc = subprocess.run(f"'{sys.executable}' -m vinerow ros urdf | head -c 10", shell=True, cwd=ROOT,
+                          capture_output=True, text=True, check=False, timeout=120)
+    assert proc.returncode == 0
+    assert "Traceback" not in proc.stderr
+    assert "Exception ignored" not in proc.stderr
