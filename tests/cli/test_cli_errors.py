@@ -247,3 +247,42 @@ def test_pipe_into_head_exits_0_without_traceback() -> None:
     assert proc.returncode == 0
     assert "Traceback" not in proc.stderr
     assert "Exception ignored" not in proc.stderr
+
+
+# ---- plane with several files --------------------------------------------------------------------------------
+
+def test_plane_several_files_one_json_object_and_no_file_lost(tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "garbled.pcd"
+    bad.write_text("not a pcd\n")
+    assert main(["plane", str(PCD), str(bad), str(PCD), "--json"]) == 2
+    cap = capsys.readouterr()
+    assert cap.out.count("\n") == 1
+    import json
+
+    res = json.loads(cap.out)
+    assert res["failed"] == 1
+    files = res["files"]
+    assert [f["file"] for f in files] == [str(PCD), str(bad), str(PCD)]
+    assert files[0]["inliers"] > 0
+    assert files[2]["inliers"] == files[0]["inliers"]
+    assert files[1]["normal"] is None
+    assert "DATA" in files[1]["error"]
+    assert set(files[0]) == {"file", "normal", "offset", "inliers", "points", "ms"}
+    assert cap.err.count("\n") == 1
+    assert "garbled.pcd" in cap.err
+
+
+def test_plane_several_good_files_summaries(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["plane", str(PCD), str(PCD)]) == 0
+    assert capsys.readouterr().out.count("plane n =") == 2
+
+
+# ---- ros: no master is one line, not a hang or a traceback ---------------------------------------------------
+
+@pytest.mark.parametrize("argv", [["ros", "plane", "__master:=http://127.0.0.1:9"], ["ros", "up"], ["sim", "--ros"]])
+def test_ros_without_master_is_one_line(argv: list[str], monkeypatch: pytest.MonkeyPatch,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setenv("ROS_MASTER_URI", "http://127.0.0.1:9")  # the discard port: nothing answers
+    assert main(argv) == 2
+    one_line_error(capsys, "no ROS master at http://127.0.0.1:9", "roscore")

@@ -19,7 +19,15 @@ EPILOG = """\
 examples:
   vinerow compare
   vinerow compare --runs thesis/thesis tracking/cv --scenarios straight curved gaps --seed 2 --out cmp
-  vinerow compare --max-time 40 --json"""
+  vinerow compare --max-time 40 --json
+
+controllers: thesis, tracking; filters: thesis, cv, none (a pair without /FILTER uses the thesis filter).
+Every name and --out are checked before the first run.  --json prints ONE object {"rows": [...], "plot": path},
+one row per scenario and pair with the lateral error RMS, p95 and max (m), heading error RMS (deg), mode
+changes, collisions, end reason, times and filter errors.  Progress ("[k/n] running ...") goes to stderr.
+
+exit status: 0 all runs done (collisions are reported in the table, not as a failure), 2 bad input,
+130 interrupted."""
 
 DEFAULT_RUNS = ("thesis/thesis", "tracking/cv")
 

@@ -20,12 +20,25 @@ handled), the steering mode in force (2wd, 4wd, side, circ) and the thesis steer
 straight).  Malformed lines, repeated or backwards stamps and counter glitches are skipped,
 counted and reported on stderr.  Prints the final pose (start at 0, 0, 0)."""
 
+EPILOG = """\
+examples:
+  vinerow odom enc.csv
+  vinerow odom enc.csv --json
+  vinerow odom enc.csv --plot path.png
+
+--json prints ONE object: x, y (m), yaw (rad), skipped (lines not used), lines, distance_m, stamp
+(s, of the last reading) and covariance (3x3 of x, y, yaw).
+
+exit status: 0 pose computed (skipped lines are a warning on stderr), 2 bad input (no such file,
+bad header, no usable reading, bad --plot path)."""
+
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "odom",
         help="wheel odometry from an encoder CSV log",
         description=DESCRIPTION,
+        epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("file", type=existing_file, metavar="FILE.csv", help="encoder log")

@@ -10,21 +10,40 @@ camera and d of ``n . p + d = 0`` (metres, camera optical frame), the
 inlier count at the threshold, the finite points used after cropping, and
 the crop-plus-fit time in milliseconds (file reading and the one-off loading
 of the compiled kernels excluded).
+
+Several files (``vinerow plane data/*.pcd``) are fitted one after another
+with the same options: one summary per file, or with ``--json`` ONE object
+``{"files": [{"file": path, <the five keys above>}, ...], "failed": k}``
+where a file that could not be fitted has ``"error": message`` and null
+plane fields.  A bad file never stops the others; the exit status is 2 if
+any file failed (each failure is also one line on stderr).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from typing import Any
 
 import numpy as np
 
 from vinerow.cli._common import finite_float, nonnegative_int, positive_float, print_json
-from vinerow.errors import ConfigError
+from vinerow.errors import ConfigError, VinerowError
 from vinerow.io.pcd import read_pcd
 from vinerow.perception.crop import CropBox
 from vinerow.perception.plane import PlaneConfig, fit_plane, warm_up
+
+EPILOG = """\
+examples:
+  vinerow plane frame.pcd
+  vinerow plane frame.pcd --json
+  vinerow plane frame.pcd --no-crop --threshold 0.02 --seed 3
+  vinerow plane frame.pcd --crop-z 0.2 1.5 --crop-y -0.8 0.4
+  vinerow plane ../shared/data/*.pcd --json      # several files: {"files": [...], "failed": k}
+
+--json (one file): {"normal": [nx, ny, nz], "offset": d, "inliers": n, "points": m, "ms": t}.
+Exit status: 0 plane found, 2 bad input (unreadable or garbled file, bad option, no plane)."""
 
 
 def register(subparsers: Any) -> None:
@@ -36,8 +55,12 @@ def register(subparsers: Any) -> None:
         "does (Appendix B.3): crop box z in (0.1, 1.0) m and y in (-0.6, 0.3) m, RANSAC with a 0.01 m "
         "threshold, least-squares refit on the inliers. Prints the plane n . p + d = 0 with the normal "
         "towards the camera, the inlier count, the points used and the crop+fit time.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("file", metavar="FILE.pcd", help="point cloud file (organized or not)")
+    p.add_argument("more_files", nargs="*", metavar="FILE.pcd",
+                   help="more files, fitted one after another with the same options")
     p.add_argument(
         "--threshold", type=positive_float, default=0.01, metavar="M", help="inlier distance in metres (default 0.01)"
     )
@@ -77,32 +100,64 @@ def config_from_args(args: argparse.Namespace) -> PlaneConfig:
     return PlaneConfig(threshold_m=args.threshold, crop=crop)
 
 
-def run(args: argparse.Namespace) -> int:
-    config = config_from_args(args)
-    points = read_pcd(args.file)
+def fit_file(path: str, config: PlaneConfig, seed: int) -> dict[str, Any]:
+    """Read one PCD file and fit its plane; the ``--json`` object of one file."""
+    points = read_pcd(path)
     warm_up(np.float32)
-    rng = np.random.default_rng(args.seed)
+    rng = np.random.default_rng(seed)
     start = time.perf_counter()
     plane = fit_plane(points, config, rng)
     ms = (time.perf_counter() - start) * 1e3
-    if args.json:
-        print_json(
-            {
-                "normal": [float(v) for v in plane.normal],
-                "offset": plane.offset_m,
-                "inliers": plane.inliers,
-                "points": plane.points,
-                "ms": ms,
-            }
-        )
-        return 0
-    n = plane.normal
-    share = 100.0 * plane.inliers / plane.points if plane.points else 0.0
+    return {
+        "normal": [float(v) for v in plane.normal],
+        "offset": plane.offset_m,
+        "inliers": plane.inliers,
+        "points": plane.points,
+        "ms": ms,
+        "_rms_m": plane.rms_m,
+    }
+
+
+def _summary(path: str, res: dict[str, Any], config: PlaneConfig) -> None:
+    n = res["normal"]
+    share = 100.0 * res["inliers"] / res["points"] if res["points"] else 0.0
     crop = "no crop" if config.crop is None else f"crop z {config.crop.z_m} y {config.crop.y_m} m"
-    print(f"{args.file}: plane n = ({n[0]:+.4f}, {n[1]:+.4f}, {n[2]:+.4f}), d = {plane.offset_m:.4f} m")
+    print(f"{path}: plane n = ({n[0]:+.4f}, {n[1]:+.4f}, {n[2]:+.4f}), d = {res['offset']:.4f} m")
     print(
-        f"  inliers {plane.inliers} of {plane.points} points ({share:.1f}%) within {config.threshold_m} m, "
-        f"rms {plane.rms_m * 1e3:.2f} mm ({crop})"
+        f"  inliers {res['inliers']} of {res['points']} points ({share:.1f}%) within {config.threshold_m} m, "
+        f"rms {res['_rms_m'] * 1e3:.2f} mm ({crop})"
     )
-    print(f"  crop+fit {ms:.3f} ms")
-    return 0
+    print(f"  crop+fit {res['ms']:.3f} ms", flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    config = config_from_args(args)
+    files = [args.file, *getattr(args, "more_files", [])]
+    if len(files) == 1:  # the contract: errors are raised (one line, exit 2), one object or one summary
+        res = fit_file(files[0], config, args.seed)
+        if args.json:
+            del res["_rms_m"]
+            print_json(res)
+        else:
+            _summary(files[0], res, config)
+        return 0
+    entries: list[dict[str, Any]] = []
+    failed = 0
+    for path in files:
+        try:
+            res = fit_file(path, config, args.seed)
+        except VinerowError as exc:
+            failed += 1
+            print(f"vinerow plane: error: {exc}", file=sys.stderr, flush=True)
+            entries.append({"file": path, "normal": None, "offset": None, "inliers": None, "points": None,
+                            "ms": None, "error": str(exc)})
+            continue
+        if not args.json:
+            _summary(path, res, config)
+        del res["_rms_m"]
+        entries.append({"file": path, **res})
+    if args.json:
+        print_json({"files": entries, "failed": failed})
+    elif failed:
+        print(f"{failed} of {len(files)} files failed", file=sys.stderr)
+    return 2 if failed else 0

@@ -24,10 +24,24 @@ the filter and the controller, and write frames.csv (stamp, raw and filtered dis
 decision), fig_4_7.png (thesis Fig. 4.7) and replay.mcap (open it in Foxglove) into --out.
 Damaged bags are read as far as they go; unreadable frames are counted as skipped."""
 
+EPILOG = """\
+examples:
+  vinerow replay field_day1.bag                       # writes field_day1_replay/
+  vinerow replay rosbag2_2024_05_01/ --topic /LatCam/depth/color/points --out runs/day1
+  vinerow replay run.mcap --no-crop --threshold 0.02 --json > summary.json
+
+--json prints ONE object: bag, storage, topic, frames, frames_with_plane, skipped, fps, per_frame
+(a list in bag order of {stamp, normal, offset, inliers}, null plane fields where no plane was found),
+outputs and warnings.  The progress bar goes to stderr (quiet in logs; --no-progress turns it off).
+
+exit status: 0 replayed (also when some frames were skipped: see "skipped" and the warnings),
+2 bad input (no such bag, not a bag, missing topic, no readable frame, bad --out), 130 interrupted."""
+
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser("replay", help="run the pipeline over a recorded ROS 1/ROS 2 bag",
-                              description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=DESCRIPTION, epilog=EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("bag", type=Path, metavar="BAG", help=".bag, .db3, .mcap or a ROS 2 bag folder")
     p.add_argument("--topic", metavar="T", default=None,
                    help="PointCloud2 topic (default: /LatCam/depth/color/points, or the only cloud topic)")

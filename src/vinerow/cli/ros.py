@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import socket
 import sys
+from collections.abc import Sequence
 from typing import Any
+
+from vinerow.errors import RosUnavailable
 
 DESCRIPTION = """\
 Run vinerow's ROS 1 nodes with the thesis's topics (all remappable with from:=to, private
@@ -22,12 +26,26 @@ parameters with _name:=value):
 
 Needs a running roscore (ROS_MASTER_URI) and Debian's ROS 1 packages (scripts/install.sh --ros)."""
 
+EPILOG = """\
+examples:
+  vinerow ros urdf > robo_explorer.urdf
+  vinerow ros up                                   # robot_state_publisher + plane, motion, joy, odom
+  vinerow ros up plane motion                      # only these nodes
+  vinerow ros plane _threshold:=0.02 /LatCam/depth/color/points:=/camera/depth/points
+  vinerow sim --ros --scenario straight            # the simulated robot on the same topics
+
+Every node except urdf first checks that the ROS master answers (ROS_MASTER_URI, or __master:=URI)
+and says so in one line if it does not.  Ctrl-C stops the node (and everything 'up' started).
+
+exit status: 0 stopped normally, 2 rospy missing, no ROS master, bad arguments."""
+
 NODES = ("plane", "motion", "joy", "gamepad", "odom", "sim")
 
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser("ros", help="run the ROS 1 nodes (plane, motion, joy, gamepad, odom, sim, up, urdf)",
-                              description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=DESCRIPTION, epilog=EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("node", choices=(*NODES, "urdf", "up"), help="what to run")
     p.add_argument("ros_args", nargs=argparse.REMAINDER,
                    help="ROS remappings and private parameters (a:=b, _threshold:=0.02); for 'up': node names")
@@ -42,14 +60,45 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from vinerow.ros._node import import_rospy
 
-    import_rospy()  # RosUnavailable (a VinerowError: one line, exit 2) when rospy is missing
+    rospy = import_rospy()  # RosUnavailable (a VinerowError: one line, exit 2) when rospy is missing
+    check_master(args.ros_args)
     if args.node == "up":
         from vinerow.ros.launch import bring_up
 
         return bring_up(args.ros_args or None)
     module = importlib.import_module(f"vinerow.ros.{args.node}_node")
-    rc: int = module.main(args.ros_args)
+    try:
+        rc: int = module.main(args.ros_args)
+    except rospy.exceptions.ROSException as exc:  # e.g. ROSInitException: the master went away
+        raise RosUnavailable(f"ROS: {exc}") from None
     return rc
+
+
+def master_uri(ros_args: Sequence[str]) -> str:
+    """The master a node would use: ``__master:=URI`` among the arguments, else ROS_MASTER_URI (or the default)."""
+    for a in ros_args:
+        if a.startswith("__master:="):
+            return a.split(":=", 1)[1]
+    import rosgraph  # type: ignore[import-untyped]
+
+    return str(rosgraph.get_master_uri())
+
+
+def check_master(ros_args: Sequence[str], timeout_s: float = 3.0) -> None:
+    """Raise :class:`RosUnavailable` in one line if no ROS master answers (rospy would wait or die with a traceback)."""
+    import rosgraph
+
+    uri = master_uri(ros_args)
+    old = socket.getdefaulttimeout()
+    socket.setdefaulttimeout(timeout_s)
+    try:
+        rosgraph.Master("/vinerow_cli", master_uri=uri).getPid()
+    except Exception as exc:  # (socket errors, xmlrpc faults, bad URIs: all mean "no master")
+        reason = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+        raise RosUnavailable(f"no ROS master at {uri} ({reason}); start one with roscore or set "
+                             "ROS_MASTER_URI") from None
+    finally:
+        socket.setdefaulttimeout(old)
 
 
 def run_sim_bridge(args: argparse.Namespace) -> int:
@@ -57,6 +106,7 @@ def run_sim_bridge(args: argparse.Namespace) -> int:
     from vinerow.ros._node import import_rospy
 
     import_rospy()
+    check_master([])
     from vinerow.ros.sim_node import main as sim_main
 
     ros_args = [f"_scenario:={args.scenario}", f"_seed:={args.seed}"]

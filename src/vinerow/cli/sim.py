@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +40,12 @@ examples:
 
 --out DIR writes trajectory.csv (t,x,y,yaw,mode,... ground truth, world frame), world.json (the world
 with every canopy face polyline and the followed face), metrics.json, trajectory.png,
-distance_angle.png, timeline.png and report.html.  Exit status 1 if the robot collided."""
+distance_angle.png, timeline.png and report.html.  A bad --out (a file, an unwritable place) is refused
+before the run.  The progress bar goes to stderr: on a terminal it redraws in place; in a log or a pipe
+it writes a line at most every 15 s.
+
+exit status: 0 run completed, 1 the robot collided, 2 bad input (unknown name, bad world file, bad --out),
+130 interrupted (Ctrl-C; nothing is written)."""
 
 
 def register(subparsers: Any) -> None:
@@ -56,7 +62,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the world and the noise (default 0)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help=f"output folder (default ./{DEFAULT_OUT}/ unless --json)")
-    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (no table, no bar)")
+    p.add_argument("--json", action="store_true",
+                   help="print the metrics as one JSON object on stdout (no table; the progress bar only if "
+                        "stderr is a terminal)")
     p.add_argument("--world", type=existing_file, default=None, metavar="FILE",
                    help="a world file (JSON, docs/world-format.md) instead of the scenario's world")
     p.add_argument("--controller", default=None, metavar="NAME",
@@ -96,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
         check_out_dir(out_dir)
     bar = None
     progress = None
-    if not args.json and not args.no_progress:
+    # With --json stdout holds only the metrics; the bar (stderr) is shown then only to a person at a terminal.
+    if not args.no_progress and (not args.json or sys.stderr.isatty()):
         bar = progress_bar(total=100, desc="simulating", unit="%",
                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}")
 

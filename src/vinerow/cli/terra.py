@@ -22,9 +22,16 @@ gives the equilibrium slip, where the drawbar pull is zero (steady driving on fl
 means the wheel digs in and the robot is stuck)."""
 
 EPILOG = """\
-example:
+examples:
   vinerow terra --soil "sandy loam" --radius 0.13 --width 0.08 --load 147 --slip 0.2 --json
-  vinerow terra --soil-params 0.7,5.27,1515.04,1.72,29,0.025 --radius 0.13 --width 0.2 --load 147 --slip 0.2"""
+  vinerow terra --soil-params 0.7,5.27,1515.04,1.72,29,0.025 --radius 0.13 --width 0.2 --load 147 --slip 0.2
+  vinerow terra --soil "dry sand" --radius 0.13 --width 0.08 --load 147 --slip 0.2 --plot curves.png
+
+--json prints ONE object with sinkage_m, drawbar_pull_N, torque_Nm and also soil, the inputs,
+entry_angle_deg, lateral_force_N, steering_torque_Nm, equilibrium_slip, equilibrium_sinkage_m (and plot).
+
+exit status: 0 computed, 2 bad input (unknown soil, non-positive radius/width/load, slip outside
+[-1, 1], a load the soil cannot carry, bad --plot path)."""
 
 
 def register(subparsers: Any) -> None:
