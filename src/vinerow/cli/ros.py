@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import socket
 import sys
+import xmlrpc.client
 from collections.abc import Sequence
 from typing import Any
 
@@ -79,21 +81,23 @@ def master_uri(ros_args: Sequence[str]) -> str:
     for a in ros_args:
         if a.startswith("__master:="):
             return a.split(":=", 1)[1]
-    import rosgraph  # type: ignore[import-untyped]
-
-    return str(rosgraph.get_master_uri())
+    return os.environ.get("ROS_MASTER_URI") or "http://localhost:11311/"
 
 
 def check_master(ros_args: Sequence[str], timeout_s: float = 3.0) -> None:
-    """Raise :class:`RosUnavailable` in one line if no ROS master answers (rospy would wait or die with a traceback)."""
-    import rosgraph
+    """Raise :class:`RosUnavailable` in one line if no ROS master answers (rospy would wait or die with a traceback).
 
+    Asks the master's XML-RPC API for its pid (``getPid``) with the standard library, so that only
+    ``vinerow.ros`` imports ROS packages (tests/test_architecture.py).
+    """
     uri = master_uri(ros_args)
     old = socket.getdefaulttimeout()
     socket.setdefaulttimeout(timeout_s)
     try:
-        rosgraph.Master("/vinerow_cli", master_uri=uri).getPid()
-    except Exception as exc:  # (socket errors, xmlrpc faults, bad URIs: all mean "no master")
+        answer: Any = xmlrpc.client.ServerProxy(uri).getPid("/vinerow_cli")
+        if not isinstance(answer, list) or not answer or answer[0] != 1:
+            raise OSError(f"the master answered getPid with {answer!r}")
+    except Exception as exc:  # socket errors, XML-RPC faults, bad URIs: all mean "no usable master"
         reason = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
         raise RosUnavailable(f"no ROS master at {uri} ({reason}); start one with roscore or set "
                              "ROS_MASTER_URI") from None
