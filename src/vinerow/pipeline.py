@@ -116,6 +116,7 @@ class RowPipeline:
         """Fresh filter and controller (a new run)."""
         c = self.config
         self._last_s: float | None = None
+        self._phase = ""
         self.filter: ThesisKalman | ConstantVelocityKalman | None = None
         if c.filter == "thesis":
             self.filter = ThesisKalman(c.thesis_filter)
@@ -220,6 +221,10 @@ class RowPipeline:
             if reason:
                 usable = None  # the filter never sees absurd or dangerous walls; the controller does
                 error = reason
+        if self.filter is not None and self._phase in ("turn", "enter"):
+            # no filter memory across a headland: while turning or entering, the estimate is the raw plane
+            # (the planes seen in a turn are row ends and posts; their history would corrupt the next row)
+            self.filter.reset()
         estimate = self.filter.update(usable, stamp_s) if self.filter is not None else None
         row_side: int | None = None
         phase = ""
@@ -229,6 +234,7 @@ class RowPipeline:
             m = self.controller.step(estimate, wall, pose, stamp_s, obstacle_ahead_m)
             out = ControlOutput(m.command, m.decision, m.reason)
             row_side, phase = m.row_side, m.phase
+            self._phase = phase
             if m.reset_filter:
                 self.reset_filter()
         else:

@@ -463,6 +463,9 @@ class Mission:
         if tracking.safety.max_blind_distance_m < need:
             # the row-end detector must fire before the controller's own blind stop
             tracking = replace(tracking, safety=replace(tracking.safety, max_blind_distance_m=need))
+        # the tracking controller's re-acquisition probation (for gaps) is off in the mission: with it, the new
+        # row's face was refused after some headland turns in the simulator's block scenario (not understood yet)
+        tracking = replace(tracking, reacquire_after_m=1e9)
         self.config = replace(config, tracking=tracking)
         self.tracker = TrackingController(self.config.tracking)
         self.detector = RowEndDetector(self.config.row_end)
