@@ -286,3 +286,26 @@ def test_ros_without_master_is_one_line(argv: list[str], monkeypatch: pytest.Mon
     monkeypatch.setenv("ROS_MASTER_URI", "http://127.0.0.1:9")  # the discard port: nothing answers
     assert main(argv) == 2
     one_line_error(capsys, "no ROS master at http://127.0.0.1:9", "roscore")
+
+
+def test_compare_ctrl_c_keeps_the_runs_done(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    import vinerow.sim.scenarios as scenarios
+
+    real = scenarios.run_scenario
+    calls = []
+
+    def interrupted_second(*args: Any, **kwargs: Any) -> Any:
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(scenarios, "run_scenario", interrupted_second)
+    out = tmp_path / "cmp"
+    assert main(["compare", "--scenarios", "straight", "--runs", "tracking/cv", "thesis/thesis", "--max-time", "1",
+                 "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "1 of 2 runs done" in err
+    assert "interrupted" in err
+    assert (out / "compare.csv").read_text().count("\n") >= 2  # header and the finished run

@@ -27,9 +27,16 @@ one row per scenario and pair with the lateral error RMS, p95 and max (m), headi
 changes, collisions, end reason, times and filter errors.  Progress ("[k/n] running ...") goes to stderr.
 
 exit status: 0 all runs done (collisions are reported in the table, not as a failure), 2 bad input,
-130 interrupted."""
+130 interrupted (Ctrl-C writes the runs already done into --out first)."""
 
 DEFAULT_RUNS = ("thesis/thesis", "tracking/cv")
+
+ROW_KEYS = (
+    "scenario", "controller", "filter", "lateral_error_rms_m", "lateral_error_p95_m",
+    "lateral_error_max_m", "heading_error_rms_deg", "mode_changes", "collisions", "end_reason",
+    "sim_time_s", "wall_time_s", "distance_m", "measured_distance_error_rms_m",
+    "filtered_distance_error_rms_m", "filtered_heading_error_rms_deg", "filter_lag_s",
+)
 
 
 def register(subparsers: Any) -> None:
@@ -76,18 +83,22 @@ def run(args: argparse.Namespace) -> int:
     check_out_dir(args.out)
     rows: list[dict[str, Any]] = []
     total = len(args.scenarios) * len(pairs)
-    for name in args.scenarios:
-        for controller, filt in pairs:
-            if not args.json:
-                print(f"[{len(rows) + 1}/{total}] running {name} with {controller}/{filt} ...", file=sys.stderr,
-                      flush=True)
-            res = run_scenario(name, seed=args.seed, controller=controller, filter_name=filt, speed_mps=args.speed,
-                               max_time_s=args.max_time)
-            rows.append({k: res.metrics.get(k) for k in (
-                "scenario", "controller", "filter", "lateral_error_rms_m", "lateral_error_p95_m",
-                "lateral_error_max_m", "heading_error_rms_deg", "mode_changes", "collisions", "end_reason",
-                "sim_time_s", "wall_time_s", "distance_m", "measured_distance_error_rms_m",
-                "filtered_distance_error_rms_m", "filtered_heading_error_rms_deg", "filter_lag_s")})
+    talk = not args.json or sys.stderr.isatty()  # stdout holds only the JSON; stderr progress for a person
+    try:
+        for name in args.scenarios:
+            for controller, filt in pairs:
+                if talk:
+                    print(f"[{len(rows) + 1}/{total}] running {name} with {controller}/{filt} ...",
+                          file=sys.stderr, flush=True)
+                res = run_scenario(name, seed=args.seed, controller=controller, filter_name=filt,
+                                   speed_mps=args.speed, max_time_s=args.max_time)
+                rows.append({k: res.metrics.get(k) for k in ROW_KEYS})
+    except KeyboardInterrupt:
+        if rows:  # Ctrl-C keeps the runs already done
+            write_compare(rows, args.out)
+            print(f"vinerow compare: {len(rows)} of {total} runs done; partial results in {args.out}",
+                  file=sys.stderr)
+        raise
     paths = write_compare(rows, args.out)
     if args.json:
         print_json({"rows": rows, "plot": str(paths["plot"])})
