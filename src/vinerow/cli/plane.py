@@ -49,7 +49,7 @@ Exit status: 0 plane found, 2 bad input (unreadable or garbled file, bad option,
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "plane",
-        help="fit the vine-wall plane of a PCD frame (RANSAC + least-squares refit)",
+        help="fit the vine-wall plane of PCD frames (RANSAC + least-squares refit)",
         description="Fit the dominant plane of a PCD point cloud (ascii, binary or binary_compressed; "
         "x y z used, other fields ignored) in the camera optical frame, as the thesis plane-detection node "
         "does (Appendix B.3): crop box z in (0.1, 1.0) m and y in (-0.6, 0.3) m, RANSAC with a 0.01 m "

@@ -28,12 +28,24 @@ control-joy arbiter as the real robot (thesis Appendix B.5):
 The pose is printed a few times a second; Ctrl-C ends.  Needs the `evdev` package
 (pip install 'vinerow[gamepad]') and read access to /dev/input/event*."""
 
+EPILOG = """\
+examples:
+  vinerow teleop --sim                                  # the first gamepad found under /dev/input
+  vinerow teleop --sim --device /dev/input/event5 --usb
+  vinerow teleop --sim --duration 60 --print-hz 5
+
+Status line: t, pose (x, y, yaw), steering mode, speed, steering angle, flags [A auto, R recording,
+L light, T wheels turning] and the arbiter's state (armed or not, and why).
+
+exit status: 0 ended (Ctrl-C or --duration), 2 no --sim, no gamepad, evdev missing, bad arguments."""
+
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "teleop",
         help="drive the simulated robot with a gamepad",
         description=DESCRIPTION,
+        epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--sim", action="store_true", help="drive the simulated robot (the only target so far)")
@@ -116,6 +128,8 @@ def run(args: argparse.Namespace) -> int:
             pad, arbiter, robot, clock=time.monotonic, sleep=time.sleep,
             duration_s=args.duration, print_hz=args.print_hz,
         )
+    except KeyboardInterrupt:  # Ctrl-C is the normal way to end teleop
+        print("vinerow teleop: stopped", file=sys.stderr)
     finally:
         pad.close()
     return 0
