@@ -309,3 +309,15 @@ def test_compare_ctrl_c_keeps_the_runs_done(tmp_path: Path, monkeypatch: pytest.
     assert "1 of 2 runs done" in err
     assert "interrupted" in err
     assert (out / "compare.csv").read_text().count("\n") >= 2  # header and the finished run
+
+
+def test_speed_above_the_vehicle_limit_is_a_warning_on_stderr(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", "--scenario", "straight", "--controller", "tracking", "--speed", "3", "--max-time", "0.5",
+                 "--json"]) == 0
+    cap = capsys.readouterr()
+    assert cap.out.count("\n") == 1  # the JSON object alone on stdout
+    assert "warning: --speed 3 m/s is above the robot's top speed 1 m/s" in cap.err
+    assert main(["sim", "--scenario", "straight", "--controller", "tracking", "--speed", "0.8", "--max-time", "0.5",
+                 "--json"]) == 0
+    assert "warning" not in capsys.readouterr().err

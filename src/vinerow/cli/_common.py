@@ -174,3 +174,20 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def warn_speed_above_limit(command: str, speed_mps: float | None) -> None:
+    """One warning line on stderr when ``--speed`` is above what the vehicle layer lets the robot drive.
+
+    The arbiter clamps every command to ``ArbiterConfig.max_speed_mps`` (1 m/s by default), so a run
+    asked to go faster silently drives at the limit; the user is told instead.
+    """
+    if speed_mps is None:
+        return
+    from vinerow.vehicle.arbiter import ArbiterConfig
+
+    limit = ArbiterConfig().max_speed_mps
+    if speed_mps > limit:
+        print(f"vinerow {command}: warning: --speed {speed_mps:g} m/s is above the robot's top speed "
+              f"{limit:g} m/s (vehicle.arbiter.ArbiterConfig.max_speed_mps); it will drive at most {limit:g} m/s",
+              file=sys.stderr)

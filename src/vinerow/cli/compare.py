@@ -7,7 +7,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from vinerow.cli._common import check_choice, check_out_dir, nonnegative_int, positive_float, print_json
+from vinerow.cli._common import (
+    check_choice,
+    check_out_dir,
+    nonnegative_int,
+    positive_float,
+    print_json,
+    warn_speed_above_limit,
+)
 
 DESCRIPTION = """\
 Run each controller (with its filter) on each scenario of the suite, in closed loop in the
@@ -81,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         if get_scenario(name).mission:
             raise ConfigError(f"compare runs single-row scenarios; {name!r} is a whole-block mission")
     check_out_dir(args.out)
+    warn_speed_above_limit("compare", args.speed)
     rows: list[dict[str, Any]] = []
     total = len(args.scenarios) * len(pairs)
     talk = not args.json or sys.stderr.isatty()  # stdout holds only the JSON; stderr progress for a person

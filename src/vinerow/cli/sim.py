@@ -15,6 +15,7 @@ from vinerow.cli._common import (
     positive_float,
     print_json,
     progress_bar,
+    warn_speed_above_limit,
 )
 from vinerow.errors import InputError
 
@@ -98,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
     get_scenario(args.scenario)
     check_choice(args.controller, (*CONTROLLERS, "mission"), "controller", "--controller")
     check_choice(args.filter, FILTERS, "filter", "--filter")
+    warn_speed_above_limit("sim", args.speed)
     world = _load_world(args.world, load_world) if args.world is not None else None
     out_dir: Path | None = args.out if args.out is not None else (None if args.json else DEFAULT_OUT)
     if out_dir is not None:
