@@ -321,3 +321,21 @@ def test_speed_above_the_vehicle_limit_is_a_warning_on_stderr(tmp_path: Path, mo
     assert main(["sim", "--scenario", "straight", "--controller", "tracking", "--speed", "0.8", "--max-time", "0.5",
                  "--json"]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+def test_odom_reads_a_spreadsheet_csv_with_bom_and_crlf(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "enc.csv"
+    log.write_bytes(b"\xef\xbb\xbfstamp,RL,RR,FR,FL,mode,steer\r\n0,0,0,0,0,2wd,0\r\n1,100,100,100,100,2wd,0\r\n")
+    assert main(["odom", str(log), "--json"]) == 0
+    import json
+
+    res = json.loads(capsys.readouterr().out)
+    assert res["skipped"] == 0
+    assert res["x"] > 0
+
+
+def test_odom_binary_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "enc.csv"
+    log.write_bytes(bytes(range(128, 256)))
+    assert main(["odom", str(log)]) == 2
+    one_line_error(capsys, "cannot read")

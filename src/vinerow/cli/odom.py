@@ -76,9 +76,12 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         check_plot_path(args.plot)  # before the work: a bad --plot loses nothing
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read {path}: {exc}") from None
+        text = path.read_text(encoding="utf-8-sig")  # -sig: a spreadsheet's byte-order mark is not part of the header
+    except UnicodeDecodeError as exc:
+        bad = exc.object[exc.start]
+        raise InputError(f"cannot read {path}: not a text (UTF-8) CSV file (byte {exc.start} is 0x{bad:02x})") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
     result = odometry_from_lines(text.splitlines())
     if result.skipped:
         print(f"vinerow odom: warning: {result.skipped} of {result.lines} lines skipped", file=sys.stderr)
