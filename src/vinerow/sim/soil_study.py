@@ -113,9 +113,11 @@ def run_soil_case(
     world = World.from_spec(spec)
     rng = np.random.default_rng(seed)
     pipeline = build_pipeline(case.controller, filter_name, None, world, np.random.default_rng([seed, 1]))
-    robot = _RecordingRobot(robot_config(case), start=world.start_pose(along_m=1.0),
-                            rng=np.random.default_rng([seed, 2]))
-    cfg = LoopConfig(camera=camera or CameraConfig(), max_time_s=max_time_s, physics_hz=physics_hz)
+    rcfg = robot_config(case)
+    robot = _RecordingRobot(rcfg, start=world.start_pose(along_m=1.0), rng=np.random.default_rng([seed, 2]))
+    # the loop's geometry gives the collision footprint: larger wheels make a larger robot
+    cfg = LoopConfig(camera=camera or CameraConfig(), max_time_s=max_time_s, physics_hz=physics_hz,
+                     geometry=rcfg.geometry)
     result = run_closed_loop(world, pipeline, Arbiter.autonomous(), robot, rng, cfg, clock=lambda: 0.0)
     m = dict(result.metrics)
     along = result.along_m[result.in_row] if len(result.along_m) else np.zeros(0)
