@@ -339,3 +339,24 @@ def test_odom_binary_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixt
     log.write_bytes(bytes(range(128, 256)))
     assert main(["odom", str(log)]) == 2
     one_line_error(capsys, "cannot read")
+
+
+def test_ctrl_c_during_sim_is_one_line_status_130(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    proc = subprocess.Popen(  # SIGINT restored: a shell's background job would have it ignored
+        [sys.executable, "-m", "vinerow", "sim", "--scenario", "straight", "--out", str(tmp_path / "run")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    deadline = time.monotonic() + 120
+    assert proc.stderr is not None
+    while b"simulating" not in proc.stderr.read1(4096) and time.monotonic() < deadline:  # the run has started
+        pass
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert b"Traceback" not in err
+    assert err.strip().splitlines()[-1] == b"vinerow sim: interrupted"
+    assert out == b""

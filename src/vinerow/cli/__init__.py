@@ -77,7 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"vinerow {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print(f"\nvinerow {args.command}: interrupted", file=sys.stderr)
+        lead = "\n" if sys.stderr.isatty() else ""  # past the terminal's echoed ^C
+        print(f"{lead}vinerow {args.command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         _silence_stdout()
