@@ -155,7 +155,7 @@ def test_replay_missing_bag_creates_no_output_folder(tmp_path: Path, capsys: pyt
 def test_replay_default_out_beside_the_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bag = small_bag(tmp_path / "field.day1.bag")
     assert main(["replay", str(bag), "--no-progress"]) == 0
-    assert (tmp_path / "field_replay" / "frames.csv").is_file()
+    assert (tmp_path / "field.day1_replay" / "frames.csv").is_file()  # only the extension is dropped
     capsys.readouterr()
 
 

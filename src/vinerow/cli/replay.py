@@ -68,10 +68,11 @@ def plane_config_from_args(args: argparse.Namespace) -> Any:
 
 
 def default_out_dir(bag: Path) -> Path:
-    """``run.bag`` -> ``run_replay/`` beside it (a ROS 2 bag folder ``run/`` -> ``run_replay/``)."""
+    """``run.bag`` -> ``run_replay/`` beside it (``field.day1.mcap`` -> ``field.day1_replay/``, a ROS 2 bag
+    folder ``run/`` -> ``run_replay/``): only the bag's own extension is dropped."""
     bag = Path(bag)
-    name = bag.name.split(".")[0] or "bag"
-    return bag.parent / f"{name}_replay"
+    name = bag.stem if bag.suffix.lower() in (".bag", ".db3", ".mcap") else bag.name
+    return bag.parent / f"{name or 'bag'}_replay"
 
 
 def run(args: argparse.Namespace) -> int:
