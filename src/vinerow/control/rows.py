@@ -353,6 +353,8 @@ class RowEndConfig:
     # map-aided early end: the canopy gone for min_blind_m within expected_end_tolerance_m of the side's known end
     expected_end_tolerance_m: float | None = 1.0  # None: camera and distance only
     min_blind_m: float = 1.0
+    face_heading_deg: float = 15.0  # a raw plane counts as "the face seen" within this angle ...
+    face_distance_m: float = 0.25  # ... and this far from the set distance
 
     def __post_init__(self) -> None:
         _finite_positive(self.max_gap_m, "RowEndConfig.max_gap_m")
@@ -488,8 +490,9 @@ class Mission:
             return bool(estimate.measured)
         return wall is not None
 
-    def _face_seen(self, estimate: RowEstimate | None, wall: WallMeasurement | None, side: RowSide) -> bool:
-        """A measurement that looks like the next side's face: near the set distance, nearly parallel."""
+    def _face_seen(self, estimate: RowEstimate | None, wall: WallMeasurement | None, side: RowSide,
+                   max_heading_deg: float | None = None, max_distance_m: float | None = None) -> bool:
+        """A measurement that looks like the side's face: near the set distance, nearly parallel."""
         if not self._measured(estimate, wall):
             return False
         if estimate is not None:
@@ -499,7 +502,9 @@ class Mission:
         else:
             return False
         t = self.config.turn
-        return abs(h) < t.handover_heading_deg and abs(d - side.distance_m) < t.handover_distance_m
+        hmax = t.handover_heading_deg if max_heading_deg is None else max_heading_deg
+        dmax = t.handover_distance_m if max_distance_m is None else max_distance_m
+        return abs(h) < hmax and abs(d - side.distance_m) < dmax
 
     def step(
         self,
@@ -525,7 +530,6 @@ class Mission:
             return MissionOutput(STOP_COMMAND, Decision.STOP, "mission complete: every row side followed", None, "done")
         i = self.side_index
         assert i is not None
-        measured = self._measured(estimate, wall)
         face = self._face_seen(estimate, wall, side)
         if self.phase == "turn":
             assert self._follower is not None
@@ -560,7 +564,11 @@ class Mission:
         remaining = None
         if seen is not None:
             remaining = side.length_m - side.progress_m(seen.x_m, seen.y_m)
-        ended = self.detector.update(pose, measured, remaining)
+        # the row end is where the *face* was last seen: the raw plane, near the set distance and parallel
+        # (planes of the canopy's end face or of posts at the row end do not count, however the filter took them)
+        face_now = self._face_seen(None, wall, side, self.config.row_end.face_heading_deg,
+                                   self.config.row_end.face_distance_m) if wall is not None else False
+        ended = self.detector.update(pose, face_now, remaining)
         if ended:
             return self._row_end(pose)
         out = self.tracker.step(estimate, wall, stamp_s)
