@@ -360,3 +360,9 @@ def test_ctrl_c_during_sim_is_one_line_status_130(tmp_path: Path) -> None:
     assert b"Traceback" not in err
     assert err.strip().splitlines()[-1] == b"vinerow sim: interrupted"
     assert out == b""
+
+
+def test_ros_without_a_node_says_what_to_run(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["ros"]) == 2
+    line = one_line_error(capsys, "say what to run", "plane", "urdf")
+    assert "ros_args" not in line

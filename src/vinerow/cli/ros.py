@@ -11,7 +11,7 @@ import xmlrpc.client
 from collections.abc import Sequence
 from typing import Any
 
-from vinerow.errors import RosUnavailable
+from vinerow.errors import ConfigError, RosUnavailable
 
 DESCRIPTION = """\
 Run vinerow's ROS 1 nodes with the thesis's topics (all remappable with from:=to, private
@@ -48,13 +48,15 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("ros", help="run the ROS 1 nodes (plane, motion, joy, gamepad, odom, sim, up, urdf)",
                               description=DESCRIPTION, epilog=EPILOG,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("node", choices=(*NODES, "urdf", "up"), help="what to run")
+    p.add_argument("node", nargs="?", choices=(*NODES, "urdf", "up"), help="what to run")
     p.add_argument("ros_args", nargs=argparse.REMAINDER,
                    help="ROS remappings and private parameters (a:=b, _threshold:=0.02); for 'up': node names")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.node is None:  # argparse would also call the REMAINDER "required"
+        raise ConfigError(f"say what to run: one of {', '.join((*NODES, 'urdf', 'up'))} (see 'vinerow ros --help')")
     if args.node == "urdf":
         from vinerow.ros.urdf import robot_urdf
 
