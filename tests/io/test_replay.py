@@ -174,3 +174,14 @@ def test_prefetch_keeps_order_passes_errors_and_stops_early() -> None:
         if v == 5:
             break
     assert threading.active_count() <= before
+
+
+def test_outputs_into_an_impossible_folder_is_an_input_error(tmp_path: Path) -> None:
+    from vinerow.errors import InputError
+
+    bag = write_cloud_bag(tmp_path / "r.bag", frames(3))
+    result = replay_bag(bag)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(InputError, match="cannot create output folder"):
+        write_outputs(result, blocker / "sub")

@@ -199,3 +199,10 @@ def test_end_posts_can_be_left_out() -> None:
     d["posts"]["end_posts"] = "no"
     with pytest.raises(InvalidWorld, match=r"posts\.end_posts"):
         spec_from_dict(d)
+
+
+def test_binary_world_file_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "noise.json"
+    path.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(InvalidWorld, match="not a text"):
+        load_world(path)

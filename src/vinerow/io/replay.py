@@ -32,7 +32,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from vinerow.config import BASE_FRAME, CAMERA_FRAME
-from vinerow.errors import BagError
+from vinerow.errors import BagError, InputError
 from vinerow.io.bags import BagReport, CloudFrame, open_clouds
 from vinerow.records import Plane
 
@@ -427,7 +427,10 @@ class ReplayOutputs:
 
 def write_outputs(result: ReplayResult, out_dir: Path) -> ReplayOutputs:
     """Write ``frames.csv``, ``fig_4_7.png`` and ``replay.mcap`` into ``out_dir`` (created if needed)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create output folder {out_dir}: {exc.strerror}") from None
     return ReplayOutputs(
         csv=write_csv(result, out_dir / "frames.csv"),
         plot=write_plot(result, out_dir / "fig_4_7.png"),

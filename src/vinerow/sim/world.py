@@ -656,6 +656,8 @@ def load_world(path: str | Path) -> World:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise InvalidWorld(f"cannot read world file {p}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise InvalidWorld(f"{p} is not a text (JSON) file") from None
     try:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:

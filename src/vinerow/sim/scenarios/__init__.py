@@ -130,7 +130,8 @@ def build_pipeline(controller: str, filter_name: str, speed_mps: float | None, w
     d_des = world.spec.follow.distance_m
     base = PipelineConfig()
     if controller not in (*CONTROLLERS, "mission"):
-        raise ConfigError(f"unknown controller {controller!r}; known controllers: {', '.join(CONTROLLERS)}")
+        known = ", ".join((*CONTROLLERS, "mission"))
+        raise ConfigError(f"unknown controller {controller!r}; known controllers: {known}")
     if filter_name not in FILTERS:
         raise ConfigError(f"unknown filter {filter_name!r}; known filters: {', '.join(FILTERS)}")
     thesis_c = replace(base.thesis_controller, d_des_m=d_des)
