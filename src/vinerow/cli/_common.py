@@ -12,9 +12,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, NoReturn
 
-import numpy as np
-
 from vinerow.errors import InputError
+from vinerow.io.jsonable import to_jsonable
 
 
 def existing_file(text: str) -> Path:
@@ -54,31 +53,10 @@ def nonnegative_int(text: str) -> int:
     return value
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        f = float(value)
-        return f if math.isfinite(f) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
 def print_json(obj: Any) -> None:
     """Print one JSON object on stdout (numpy values converted, NaN/inf as null)."""
-    json.dump(_jsonable(obj), sys.stdout, allow_nan=False)
+    json.dump(to_jsonable(obj), sys.stdout, allow_nan=False)
     sys.stdout.write("\n")
-
-
-def to_jsonable(obj: Any) -> Any:
-    return _jsonable(obj)
 
 
 def ensure_out_dir(path: Path, flag: str = "--out") -> Path:

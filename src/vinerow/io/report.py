@@ -29,6 +29,7 @@ import numpy as np
 from matplotlib.patches import Polygon
 
 from vinerow.errors import InputError
+from vinerow.io.jsonable import to_jsonable
 from vinerow.sim.loop import SimResult
 from vinerow.sim.world import World, world_to_json
 
@@ -40,23 +41,6 @@ DECISION_COLORS = {
     "goStraight": "#4c72b0", "goCloser": "#dd8452", "goFurther": "#55a868", "rightRot": "#c44e52",
     "leftRot": "#8172b3", "track": "#64b5cd", "slow": "#ccb974", "stop": "#333333", "turn": "#da8bc3",
 }
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (float, np.floating)):
-        f = float(value)
-        return f if math.isfinite(f) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
 
 
 def _prepare(out_dir: Path) -> Path:
@@ -211,7 +195,7 @@ def _metrics_html(metrics: dict[str, Any]) -> str:
         if isinstance(v, float):
             text = "n/a" if not math.isfinite(v) else f"{v:.4g}"
         elif isinstance(v, (dict, list)):
-            text = html.escape(json.dumps(_jsonable(v)))
+            text = html.escape(json.dumps(to_jsonable(v)))
         else:
             text = html.escape(str(v))
         rows.append(f"<tr><th>{html.escape(k)}</th><td>{text}</td></tr>")
@@ -235,9 +219,9 @@ def write_run(result: SimResult, out_dir: Path) -> dict[str, Path]:
         "report": out / "report.html",
     }
     write_trajectory_csv(result, paths["trajectory"])
-    paths["world"].write_text(json.dumps(_jsonable(world_to_json(result.world)), indent=1))
+    paths["world"].write_text(json.dumps(to_jsonable(world_to_json(result.world)), indent=1))
     metrics = {**result.metrics, "collision_events": result.collisions}
-    paths["metrics"].write_text(json.dumps(_jsonable(metrics), indent=2, allow_nan=False))
+    paths["metrics"].write_text(json.dumps(to_jsonable(metrics), indent=2, allow_nan=False))
     figure_map(result, paths["map"])
     figure_distance_angle(result, paths["distance_angle"])
     figure_timeline(result, paths["timeline"])
@@ -292,7 +276,7 @@ def write_compare(rows: Sequence[dict[str, Any]], out_dir: Path) -> dict[str, Pa
         w.writerow(COMPARE_COLUMNS)
         for r in rows:
             w.writerow([_fmt(r.get(c, "")) for c in COMPARE_COLUMNS])
-    paths["json"].write_text(json.dumps(_jsonable(list(rows)), indent=1))
+    paths["json"].write_text(json.dumps(to_jsonable(list(rows)), indent=1))
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     runs = list(dict.fromkeys(f"{r['controller']}/{r['filter']}" for r in rows))
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(max(10, 2.2 * len(scenarios) * max(1, len(runs)) / 2), 4))

@@ -657,7 +657,7 @@ def load_world(path: str | Path) -> World:
     except OSError as exc:
         raise InvalidWorld(f"cannot read world file {p}: {exc.strerror}") from None
     except UnicodeDecodeError:
-        raise InvalidWorld(f"{p} is not a text (JSON) file") from None
+        raise InvalidWorld(f"{p} is not a world file: not a text (JSON) file") from None
     try:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:
