@@ -184,3 +184,94 @@ def test_config_and_input_errors() -> None:
     pipe.process_wall(wall(0.6, 0.0), 1.0)
     with pytest.raises(InputError):
         pipe.process_wall(wall(0.6, 0.0), 0.5)
+
+
+# --- partial planes and gaps (plane coverage, perception.quality) -------------------------------
+
+CANOPY_Y_M = (-1.0, -0.6)  # world y of the canopy (a 0.4 m thick row); the robot drives along y = 0
+
+
+def canopy_cloud(pose: Pose2D, boxes: list[tuple[float, float]], h: int = 48, w: int = 64,
+                 noise_m: float = 0.003, rng: np.random.Generator | None = None) -> np.ndarray:
+    """Organized cloud of canopy blocks ``[x0, x1] x CANOPY_Y_M x [0, 2] m`` (world) seen by the default camera.
+
+    The gaps between the blocks show the blocks' end faces and, beyond, nothing (NaN).
+    """
+    fx = w / (2 * math.tan(math.radians(87 / 2)))
+    fy = h / (2 * math.tan(math.radians(58 / 2)))
+    u, v = np.meshgrid(np.arange(w) - w / 2 + 0.5, np.arange(h) - h / 2 + 0.5)
+    rays = np.stack([u / fx, v / fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
+    c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+    r_wb = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    d = CAM_TO_BASE.rotation.apply(rays) @ r_wb.T
+    o = r_wb @ CAM_TO_BASE.translation + np.array([pose.x_m, pose.y_m, 0.0])
+    best = np.full(rays.shape[0], np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for x0, x1 in boxes:
+            lo = np.array([x0, CANOPY_Y_M[0], 0.0])
+            hi = np.array([x1, CANOPY_Y_M[1], 2.0])
+            t1, t2 = (lo - o) / d, (hi - o) / d
+            near = np.nanmax(np.minimum(t1, t2), axis=1)
+            far = np.nanmin(np.maximum(t1, t2), axis=1)
+            hit = (near <= far) & (near > 0)
+            best = np.where(hit & (near < best), near, best)
+    pts = rays * best[:, None]
+    pts[~np.isfinite(best)] = np.nan
+    if rng is not None and noise_m:
+        pts = pts + rng.normal(0.0, noise_m, pts.shape)
+    return pts.reshape(h, w, 3).astype(np.float32)
+
+
+def test_a_partial_plane_at_a_gap_edge_is_no_measurement() -> None:
+    pipe = RowPipeline(PipelineConfig(filter="cv", controller="tracking"))
+    full = pipe.process_cloud(canopy_cloud(Pose2D(0.0, 0.0, 0.0), [(-5.0, 5.0)]), 0.0)
+    assert full.wall is not None
+    assert full.error == ""
+    assert full.coverage is not None
+    assert full.coverage > 0.95
+    # the face ends 0.1 m ahead of the camera: only part of the view holds the face, the rest its end face
+    edge = pipe.process_cloud(canopy_cloud(Pose2D(4.9, 0.0, 0.0), [(-5.0, 5.0)]), 0.1)
+    assert edge.plane is not None
+    assert edge.wall is None
+    assert edge.coverage is not None
+    assert edge.coverage < 0.85
+    assert "partial plane" in edge.error
+    assert edge.decision is not Decision.STOP
+    # switched off, the same frame is a measurement
+    off = RowPipeline(PipelineConfig(filter="cv", controller="tracking", min_coverage=None))
+    res = off.process_cloud(canopy_cloud(Pose2D(4.9, 0.0, 0.0), [(-5.0, 5.0)]), 0.0)
+    assert res.wall is not None
+    assert res.coverage is None
+    with pytest.raises(ConfigError):
+        PipelineConfig(min_coverage=1.5)
+    with pytest.raises(ConfigError):
+        PipelineConfig(quality="q")  # type: ignore[arg-type]
+
+
+def test_the_pipeline_crosses_a_3_m_gap_without_stopping(rng: np.random.Generator) -> None:
+    """Closed loop on rendered clouds: canopy, a 3 m gap (x 5..8 m) with its end faces, canopy again."""
+    pipe = RowPipeline(PipelineConfig(filter="cv", controller="tracking"), rng=rng)
+    boxes = [(-5.0, 5.0), (8.0, 30.0)]
+    pose = Pose2D(0.0, 0.02, 0.0)  # 2 cm off the set distance
+    dt = 1.0 / 30.0
+    cmd_vx = cmd_wz = 0.0
+    partial = 0
+    errors: list[float] = []
+    for k in range(int(60.0 / dt)):
+        # the robot executes the previous frame's command (one frame of delay)
+        yaw = pose.yaw_rad + cmd_wz * dt
+        mid = pose.yaw_rad + 0.5 * cmd_wz * dt
+        pose = Pose2D(pose.x_m + cmd_vx * math.cos(mid) * dt, pose.y_m + cmd_vx * math.sin(mid) * dt, yaw)
+        res = pipe.process_cloud(canopy_cloud(pose, boxes, rng=rng), k * dt)
+        assert res.decision is not Decision.STOP, f"stopped at x = {pose.x_m:.2f} m: {res.reason}"
+        partial += "partial plane" in res.error
+        cmd_vx, cmd_wz = res.command.vx_mps, res.command.wz_radps
+        errors.append(pose.y_m)
+        if pose.x_m > 12.0:
+            break
+    assert pose.x_m > 12.0
+    assert partial >= 5  # the gap's edges were seen and rejected
+    assert max(abs(e) for e in errors) < 0.08
+    assert abs(errors[-1]) < 0.03
+    assert res.decision in (Decision.TRACK, Decision.SLOW)
+    assert res.error == ""

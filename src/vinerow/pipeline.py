@@ -36,6 +36,7 @@ from vinerow.estimation.filters import ConstantVelocityKalman, CVKalmanConfig, T
 from vinerow.geometry import Transform, wall_from_plane
 from vinerow.perception.laser import region_minima
 from vinerow.perception.plane import PlaneConfig, fit_plane
+from vinerow.perception.quality import QualityConfig, plane_quality
 from vinerow.records import Decision, Plane, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
 
 FILTERS = ("thesis", "cv", "none")
@@ -57,6 +58,11 @@ class PipelineConfig:
     mission: MissionConfig | None = None  # required for controller="mission"
     min_inliers: int = 200  # a plane with fewer inliers is "no measurement" (not in the thesis)
     max_wall_tilt_deg: float = 30.0  # a plane whose normal is further than this from horizontal is not a wall
+    # a plane whose inliers cover less than this fraction of the view along the row is "no measurement"
+    # (the edge of a gap: part of the face plus the end face behind it; docs/control.md, "Gaps"); None: off
+    min_coverage: float | None = 0.85
+    # threshold_m is replaced by plane.threshold_m and up_camera by the mount's vertical
+    quality: QualityConfig = field(default_factory=QualityConfig)
 
     def __post_init__(self) -> None:
         if self.filter not in FILTERS:
@@ -69,7 +75,11 @@ class PipelineConfig:
             raise ConfigError(f"PipelineConfig.min_inliers must be an integer >= 3, got {self.min_inliers!r}")
         if not 0 < self.max_wall_tilt_deg <= 90:
             raise ConfigError(f"PipelineConfig.max_wall_tilt_deg must be in (0, 90], got {self.max_wall_tilt_deg!r}")
-        for name, kind in (("plane", PlaneConfig), ("mount", CameraMount), ("thesis_filter", ThesisKalmanConfig),
+        if self.min_coverage is not None and not (isinstance(self.min_coverage, (int, float))
+                                                  and 0.0 <= self.min_coverage <= 1.0):
+            raise ConfigError(f"PipelineConfig.min_coverage must be in [0, 1] or None, got {self.min_coverage!r}")
+        for name, kind in (("quality", QualityConfig), ("plane", PlaneConfig), ("mount", CameraMount),
+                           ("thesis_filter", ThesisKalmanConfig),
                            ("cv_filter", CVKalmanConfig), ("thesis_controller", ThesisControllerConfig),
                            ("tracking", TrackingConfig)):
             if not isinstance(getattr(self, name), kind):
@@ -99,6 +109,7 @@ class FrameResult:
     error: str
     row_side: int | None = None  # mission only: index of the row side being followed or turned into
     phase: str = ""  # mission only: "follow", "turn", "done", ...
+    coverage: float | None = None  # fraction of the view along the row covered by the plane's inliers
 
 
 class RowPipeline:
@@ -110,6 +121,10 @@ class RowPipeline:
         self.config = config
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self.camera_to_base = Transform.from_mount(config.mount)
+        up = self.camera_to_base.inverse().apply_vector(np.array([0.0, 0.0, 1.0]))  # base_link's up, camera frame
+        self._quality = replace(config.quality, threshold_m=config.plane.threshold_m,
+                                up_camera=(float(up[0]), float(up[1]), float(up[2])))
+        self.last_coverage: float | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -147,11 +162,18 @@ class RowPipeline:
 
     def fit(self, points: NDArray[np.floating], stamp_s: float) -> tuple[Plane | None, WallMeasurement | None, str]:
         """Plane and wall of one cloud, or ``(None, None, why)``."""
+        self.last_coverage = None
         try:
             plane = fit_plane(points, self.config.plane, self._rng)
         except (InvalidCloud, PlaneNotFound) as exc:
             return None, None, f"{type(exc).__name__}: {exc}"
         wall, error = self._wall(plane, stamp_s)
+        min_cov = self.config.min_coverage
+        if wall is not None and min_cov is not None:
+            q = plane_quality(points, plane, self.config.plane.crop, self._quality)
+            self.last_coverage = q.coverage
+            if q.coverage < min_cov:
+                return plane, None, f"partial plane: inliers cover {q.coverage:.2f} of the view < {min_cov:g}"
         return plane, wall, error
 
     def _wall(self, plane: Plane, stamp_s: float) -> tuple[WallMeasurement | None, str]:
@@ -182,7 +204,8 @@ class RowPipeline:
         """
         self._check_stamp(stamp_s)
         plane, wall, error = self.fit(points, stamp_s)
-        return self._run(plane, wall, error, float(stamp_s), pose, obstacle_ahead_m)
+        result = self._run(plane, wall, error, float(stamp_s), pose, obstacle_ahead_m)
+        return replace(result, coverage=self.last_coverage)
 
     def process_wall(
         self,

@@ -107,7 +107,7 @@ def test_row_end_detector_ignores_a_three_metre_gap() -> None:
         if det.update(Pose2D(x, 0.0, 0.0), seen) and ended_at is None:
             ended_at = x
     assert ended_at is not None
-    assert ended_at == pytest.approx(10.0 + 3.5, abs=0.02)
+    assert ended_at == pytest.approx(10.0 + RowEndConfig().threshold_m, abs=0.02)  # 3 m gap + 1 m margin
     assert det.last_seen is not None
     assert det.last_seen.x_m == pytest.approx(10.0, abs=0.02)
 
@@ -248,7 +248,8 @@ def test_map_aided_row_end_fires_after_one_metre_near_the_known_end() -> None:
     camera_only = RowEndDetector(RowEndConfig(expected_end_tolerance_m=None))
     camera_only.update(Pose2D(0.0, 0, 0), True)
     assert not camera_only.update(Pose2D(1.2, 0, 0), False, remaining_m=0.2)
-    assert camera_only.update(Pose2D(3.6, 0, 0), False, remaining_m=0.2)
+    assert not camera_only.update(Pose2D(3.6, 0, 0), False, remaining_m=0.2)  # within 3 m gap + 1 m margin
+    assert camera_only.update(Pose2D(4.1, 0, 0), False, remaining_m=0.2)
 
 
 def test_mission_stops_for_an_obstacle_ahead() -> None:

@@ -346,7 +346,7 @@ class RowEndConfig:
     """When the canopy has been gone long enough to be the end of the row."""
 
     max_gap_m: float = 3.0  # issue 5: gaps of missing vines up to 3 m are never an end
-    margin_m: float = 0.5  # plus this, for odometry error and frames lost at the gap edges
+    margin_m: float = 1.0  # plus this: odometry error and the partial planes rejected at the gap edges (~0.4 m)
     # added to the last measured position along the row: the camera still sees the canopy behind it after the end;
     # calibrated in the simulator (block scenario, seed 0: the 8 ends were found 0.18 m late on average)
     end_offset_m: float = -0.18

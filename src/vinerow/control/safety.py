@@ -22,7 +22,9 @@ from vinerow.records import WallMeasurement
 class SafetyConfig:
     """Limits on what a controller accepts before it slows or stops (not in the thesis)."""
 
-    max_blind_distance_m: float = 3.5  # drive at most this far without a measurement (gaps are up to 3 m)
+    # drive at most this far without a measurement: gaps are up to 3 m, plus about 0.4 m of partial planes
+    # (PipelineConfig.min_coverage) at their edges and the re-acquisition probation
+    max_blind_distance_m: float = 4.0
     measurement_timeout_s: float = 30.0  # and at most this long (covers a stalled or very slow robot)
     blind_speed_factor: float = 0.5  # forward speed factor while no measurement
     min_distance_m: float = 0.35  # a wall closer than this to base_link: stop (the chassis is 0.29 m wide each side)

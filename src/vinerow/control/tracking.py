@@ -84,7 +84,7 @@ class TrackingConfig:
     reacquire_after_m: float = 0.1
     reacquire_probation_m: float = 0.3  # planes must agree over this much travel before the state follows them
     reacquire_window_m: float = 0.10  # |e_measured - e_dead_reckoned| allowed, plus reacquire_growth per blind metre
-    reacquire_growth: float = 0.03
+    reacquire_growth: float = 0.08  # per blind metre (0.03 before the coverage check: see docs "Gaps")
     reacquire_window_deg: float = 10.0
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
@@ -245,6 +245,8 @@ class TrackingController:
                 cand = None
             else:
                 self._probation_m = (self._probation_m or 0.0) + abs(self._cmd.vx_mps) * dt
+                # a plane that agrees with dead reckoning is evidence of the face: the blind limit restarts
+                watch.measured(stamp)
                 if self._probation_m < c.reacquire_probation_m:
                     absurd = f"re-acquiring the face: {self._probation_m:.2f} of {c.reacquire_probation_m:g} m agree"
                     cand = None

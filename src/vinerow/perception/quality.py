@@ -1,0 +1,152 @@
+"""How much of the view a fitted plane covers: reject partial planes at the edges of gaps.
+
+Not in the thesis.  A side-looking camera driving into a gap of missing vines
+sees, for a few frames, only part of the canopy face plus what lies behind the
+gap (the canopy's end face, trunks, posts).  RANSAC still returns a plane, and
+when the face covers only a small part of the view that plane is often the end
+face or a mixture, at the wrong distance or heading (docs/control.md, "Gaps").
+
+:func:`plane_coverage` measures how much of the view *along the row* holds
+inliers of the plane:
+
+* organized clouds ``(H, W, 3)``: the fraction of the image columns (one
+  column is one direction along the row for a side-looking camera) that hold at
+  least ``min_column_inliers`` inliers;
+* unorganized clouds ``(N, 3)``: the inliers' extent along the row direction
+  (the horizontal direction in the plane, 2nd to 98th percentile; organized clouds report the full extent) over the
+  width the camera's horizontal field of view spans at the plane's depth.
+
+A full face covers the whole view (about 1.0 with 30 % of the pixels
+dropped); a face that ends in the middle of the view about the visible
+fraction.  :func:`plane_quality` bundles it with the inlier count.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from vinerow.errors import ConfigError, InvalidCloud
+from vinerow.perception.crop import CropBox, as_point_rows
+from vinerow.records import Plane
+
+
+@dataclass(frozen=True)
+class QualityConfig:
+    """Settings of :func:`plane_coverage` (vinerow design, not in the thesis)."""
+
+    threshold_m: float = 0.01  # inlier distance; B.3 line 75, the RANSAC threshold
+    min_column_inliers: int = 3  # an image column counts as covered with at least this many inliers
+    hfov_deg: float = 87.0  # D435 depth field of view (datasheet), for unorganized clouds
+    up_camera: tuple[float, float, float] = (0.0, -1.0, 0.0)  # vertical in the camera optical frame (y down)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.threshold_m, (int, float)) and math.isfinite(self.threshold_m)
+                and self.threshold_m > 0):
+            raise ConfigError(f"QualityConfig.threshold_m must be a positive finite number, got {self.threshold_m!r}")
+        if (isinstance(self.min_column_inliers, bool) or not isinstance(self.min_column_inliers, int)
+                or self.min_column_inliers < 1):
+            raise ConfigError(
+                f"QualityConfig.min_column_inliers must be an integer >= 1, got {self.min_column_inliers!r}")
+        if not (isinstance(self.hfov_deg, (int, float)) and 0 < self.hfov_deg < 180):
+            raise ConfigError(f"QualityConfig.hfov_deg must be in (0, 180), got {self.hfov_deg!r}")
+        up = np.asarray(self.up_camera, dtype=float)
+        if up.shape != (3,) or not np.all(np.isfinite(up)) or float(np.linalg.norm(up)) < 1e-9:
+            raise ConfigError(f"QualityConfig.up_camera must be a non-zero 3-vector, got {self.up_camera!r}")
+
+
+@dataclass(frozen=True)
+class PlaneQuality:
+    """``coverage`` in [0, 1]: fraction of the view along the row that holds the plane's inliers."""
+
+    coverage: float
+    inliers: int  # inliers counted here (finite, inside the crop, within threshold_m)
+    extent_m: float  # inliers' extent along the row direction (organized: min-max; unorganized: 2nd-98th pct)
+
+
+@numba.njit(cache=True, nogil=True)  # type: ignore[misc]
+def _column_counts(points, normal, offset, threshold, bounds, along):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Inliers per image column of an organized cloud, their total, and their min/max along the row."""
+    h, w = points.shape[0], points.shape[1]
+    counts = np.zeros(w, dtype=np.int64)
+    total = 0
+    lo = np.inf
+    hi = -np.inf
+    for v in range(h):
+        for u in range(w):
+            x = float(points[v, u, 0])
+            y = float(points[v, u, 1])
+            z = float(points[v, u, 2])
+            if not (x > bounds[0] and x < bounds[1] and y > bounds[2] and y < bounds[3]
+                    and z > bounds[4] and z < bounds[5]):
+                continue  # NaN fails every comparison
+            r = normal[0] * x + normal[1] * y + normal[2] * z + offset
+            if abs(r) < threshold:
+                counts[u] += 1
+                total += 1
+                s = along[0] * x + along[1] * y + along[2] * z
+                lo = min(lo, s)
+                hi = max(hi, s)
+    return counts, total, lo, hi
+
+
+def _inlier_mask(
+    points: NDArray[np.floating], plane: Plane, crop: CropBox | None, threshold_m: float
+) -> NDArray[np.bool_]:
+    p = points.astype(np.float64, copy=False)
+    n = np.asarray(plane.normal, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        resid = np.abs(p @ n + float(plane.offset_m))
+        mask = resid < threshold_m
+        if crop is not None:
+            x0, x1, y0, y1, z0, z1 = crop.bounds()
+            x, y, z = p[..., 0], p[..., 1], p[..., 2]
+            mask &= (x > x0) & (x < x1) & (y > y0) & (y < y1) & (z > z0) & (z < z1)
+    return np.asarray(mask, dtype=bool)
+
+
+def plane_quality(
+    points: NDArray[np.floating],
+    plane: Plane,
+    crop: CropBox | None = None,
+    config: QualityConfig = QualityConfig(),
+) -> PlaneQuality:
+    """Coverage of ``plane`` in the cloud it was fitted to (camera optical frame; ``crop`` as in the fit).
+
+    Raises :class:`~vinerow.errors.InvalidCloud` for a bad cloud.
+    """
+    if not isinstance(config, QualityConfig):
+        raise ConfigError(f"config must be a QualityConfig, got {type(config).__name__}")
+    if not isinstance(plane, Plane):
+        raise InvalidCloud(f"plane must be a Plane, got {type(plane).__name__}")
+    rows = as_point_rows(points)  # validates shape and dtype
+    n = np.asarray(plane.normal, dtype=np.float64)
+    up = np.asarray(config.up_camera, dtype=np.float64)
+    along = np.cross(n, up)
+    norm = float(np.linalg.norm(along))
+    if norm < 1e-6:  # a horizontal plane (ground): no row direction, no coverage
+        return PlaneQuality(coverage=0.0, inliers=0, extent_m=0.0)
+    along /= norm
+    if points.ndim == 3:
+        bounds = np.array(crop.bounds() if crop is not None else (-np.inf, np.inf) * 3, dtype=np.float64)
+        counts, total, lo, hi = _column_counts(np.ascontiguousarray(points), n, float(plane.offset_m),
+                                               float(config.threshold_m), bounds, along)
+        covered = int(np.count_nonzero(counts >= config.min_column_inliers))
+        count = int(total)
+        extent = float(hi - lo) if count >= 2 else 0.0
+        return PlaneQuality(coverage=covered / float(points.shape[1]), inliers=count, extent_m=extent)
+    mask = _inlier_mask(rows, plane, crop, config.threshold_m)
+    count = int(mask.sum())
+    if count < 2:
+        return PlaneQuality(coverage=0.0, inliers=count, extent_m=0.0)
+    inl = rows[mask].astype(np.float64)
+    lo_s, hi_s = np.percentile(inl @ along, [2.0, 98.0])
+    extent = float(hi_s - lo_s)
+    depth = float(np.median(inl[:, 2]))
+    view = 2.0 * depth * math.tan(math.radians(config.hfov_deg) / 2.0)
+    coverage = min(1.0, extent / view) if view > 0 else 0.0
+    return PlaneQuality(coverage=coverage, inliers=count, extent_m=extent)
