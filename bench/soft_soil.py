@@ -118,7 +118,7 @@ def torque() -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", default="0,1,2")
-    ap.add_argument("--max-time", type=float, default=300.0)
+    ap.add_argument("--max-time", type=float, default=450.0)
     ap.add_argument("--only", default="wheels,loop,estimation,params,torque")
     a = ap.parse_args()
     parts = a.only.split(",")
