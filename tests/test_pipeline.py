@@ -234,7 +234,7 @@ def test_a_partial_plane_at_a_gap_edge_is_no_measurement() -> None:
     assert edge.plane is not None
     assert edge.wall is None
     assert edge.coverage is not None
-    assert edge.coverage < 0.85
+    assert edge.coverage < 0.75  # PipelineConfig.min_coverage
     assert "partial plane" in edge.error
     assert edge.decision is not Decision.STOP
     # switched off, the same frame is a measurement

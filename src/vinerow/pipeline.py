@@ -60,7 +60,7 @@ class PipelineConfig:
     max_wall_tilt_deg: float = 30.0  # a plane whose normal is further than this from horizontal is not a wall
     # a plane whose inliers cover less than this fraction of the view along the row is "no measurement"
     # (the edge of a gap: part of the face plus the end face behind it; docs/control.md, "Gaps"); None: off
-    min_coverage: float | None = 0.85
+    min_coverage: float | None = 0.75
     # threshold_m is replaced by plane.threshold_m and up_camera by the mount's vertical
     quality: QualityConfig = field(default_factory=QualityConfig)
 
@@ -260,6 +260,8 @@ class RowPipeline:
             self._phase = phase
             if m.reset_filter:
                 self.reset_filter()
+        elif isinstance(self.controller, TrackingController):
+            out = self.controller.step(estimate, wall, stamp_s, obstacle_ahead_m, odom=pose)
         else:
             out = self.controller.step(estimate, wall, stamp_s, obstacle_ahead_m)
         return FrameResult(

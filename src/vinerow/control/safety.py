@@ -23,7 +23,7 @@ class SafetyConfig:
     """Limits on what a controller accepts before it slows or stops (not in the thesis)."""
 
     # drive at most this far without a measurement: gaps are up to 3 m, plus about 0.4 m of partial planes
-    # (PipelineConfig.min_coverage) at their edges and the re-acquisition probation
+    # (PipelineConfig.min_coverage) at their edges
     max_blind_distance_m: float = 4.0
     measurement_timeout_s: float = 30.0  # and at most this long (covers a stalled or very slow robot)
     blind_speed_factor: float = 0.5  # forward speed factor while no measurement

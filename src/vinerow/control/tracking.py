@@ -38,8 +38,8 @@ from dataclasses import dataclass, field
 
 from vinerow.control.output import ControlOutput
 from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, obstacle_danger
-from vinerow.errors import ConfigError
-from vinerow.records import STOP_COMMAND, Decision, RowEstimate, VelocityCommand, WallMeasurement
+from vinerow.errors import ConfigError, InputError
+from vinerow.records import STOP_COMMAND, Decision, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
 
 WALL_SIDES = ("right", "left")
 STEERING_MODES = ("2wd", "4wd")
@@ -86,17 +86,24 @@ class TrackingConfig:
     reacquire_window_m: float = 0.10  # |e_measured - e_dead_reckoned| allowed, plus reacquire_growth per blind metre
     reacquire_growth: float = 0.08  # per blind metre (0.03 before the coverage check: see docs "Gaps")
     reacquire_window_deg: float = 10.0
+    # ... and with the first agreeing plane of the re-acquisition (carried along by dead reckoning)
+    reacquire_consistency_m: float = 0.05
+    reacquire_consistency_deg: float = 6.0
+    # heading memory for gaps: the wall's direction in the controller's own (commanded) yaw frame, averaged over
+    # this much travel; dead reckoning into a gap starts from it instead of the last, local heading (the face
+    # bends near a gap edge: 3 deg off at the last full plane in the gaps scenario, 17 cm after 3 m); 0: off
+    heading_memory_m: float = 1.5
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
         for name in ("d_des_m", "speed_mps", "wheelbase_m", "track_m", "k_psi_per_m", "k_e_per_m", "integral_limit_m2",
                      "integral_band_m", "max_approach_deg", "slow_error_m", "min_speed_factor",
                      "reacquire_after_m", "reacquire_window_m", "reacquire_window_deg",
-                     "reacquire_probation_m"):
+                     "reacquire_probation_m", "reacquire_consistency_m", "reacquire_consistency_deg"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"TrackingConfig.{name} must be a positive finite number, got {v!r}")
-        for name in ("k_i_per_m2", "latency_s", "reacquire_growth"):
+        for name in ("k_i_per_m2", "latency_s", "reacquire_growth", "heading_memory_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"TrackingConfig.{name} must be a finite number >= 0, got {v!r}")
@@ -143,20 +150,47 @@ class TrackingController:
         self._cmd = STOP_COMMAND
         self._have_state = False
         self._probation_m: float | None = None
+        self._yaw_int_rad = 0.0  # integral of the commanded yaw rate
+        self._wall_dir_rad: float | None = None  # averaged wall direction in that frame (yaw - psi)
+        self._was_measured = False
+        self._odom: Pose2D | None = None
+        self._anchor: tuple[float, float] | None = None  # first agreeing plane of a re-acquisition (e, psi)
+        self._blind_at_reacquire_m = 0.0  # blind distance when the re-acquisition started
 
-    def _propagate(self, dt: float) -> None:
-        """Dead-reckon e and psi over dt with the last command (straight wall)."""
-        if dt <= 0 or not self._have_state:
+    def _propagate(self, dt: float, odom: Pose2D | None = None) -> None:
+        """Dead-reckon e and psi over dt (straight wall): from odometry if given, else the last command."""
+        if odom is not None:
+            prev, self._odom = self._odom, odom
+            if prev is None:
+                self._yaw_int_rad = odom.yaw_rad
+                return
+            dyaw = math.remainder(odom.yaw_rad - prev.yaw_rad, math.tau)
+            ds = math.hypot(odom.x_m - prev.x_m, odom.y_m - prev.y_m)
+            self._yaw_int_rad += dyaw
+            if self._have_state:
+                self.e_m += ds * math.sin(self.psi_rad + 0.5 * dyaw)
+                self.psi_rad += dyaw
+            if self._anchor is not None:
+                ae, apsi = self._anchor
+                self._anchor = (ae + ds * math.sin(apsi + 0.5 * dyaw), apsi + dyaw)
+            return
+        if dt <= 0:
             return
         vx, wz = self._cmd.vx_mps, self._cmd.wz_radps
+        self._yaw_int_rad += wz * dt
+        if not self._have_state:
+            return
         psi_mid = self.psi_rad + 0.5 * wz * dt
         self.e_m += vx * math.sin(psi_mid) * dt
         self.psi_rad += wz * dt
+        if self._anchor is not None:
+            ae, apsi = self._anchor
+            self._anchor = (ae + vx * math.sin(apsi + 0.5 * wz * dt) * dt, apsi + wz * dt)
 
     def _disagrees(self, distance_m: float, heading_deg: float, force: bool = False) -> str:
         """Why a measurement after a blind stretch is not the face we lost ("" if it agrees)."""
         c = self.config
-        blind = self._watch.blind_distance_m
+        blind = max(self._watch.blind_distance_m, self._blind_at_reacquire_m)
         if not self._have_state or (blind < c.reacquire_after_m and not force):
             return ""
         e = c.side_sign * (distance_m - c.d_des_m)
@@ -166,6 +200,13 @@ class TrackingController:
         if abs(de) > window or abs(dpsi) > c.reacquire_window_deg:
             return (f"plane at {distance_m:.3f} m, {heading_deg:+.1f} deg disagrees with dead reckoning "
                     f"({de:+.3f} m, {dpsi:+.1f} deg) after {blind:.2f} m blind: ignored")
+        if self._anchor is not None:
+            # and with the first agreeing plane of this re-acquisition, carried along by dead reckoning
+            ae, apsi = self._anchor
+            de, dpsi = e - ae, psi_deg - math.degrees(apsi)
+            if abs(de) > c.reacquire_consistency_m or abs(dpsi) > c.reacquire_consistency_deg:
+                return (f"plane at {distance_m:.3f} m, {heading_deg:+.1f} deg disagrees with the re-acquired "
+                        f"face ({de:+.3f} m, {dpsi:+.1f} deg): re-acquisition restarts")
         return ""
 
     def _set_from(self, distance_m: float, heading_deg: float) -> None:
@@ -173,6 +214,14 @@ class TrackingController:
         self.e_m = c.side_sign * (distance_m - c.d_des_m)
         self.psi_rad = math.radians(heading_deg)
         self._have_state = True
+
+    def _remember_heading(self, ds_m: float) -> None:
+        mem = self.config.heading_memory_m
+        wall_dir = self._yaw_int_rad - self.psi_rad
+        if mem <= 0 or self._wall_dir_rad is None:
+            self._wall_dir_rad = wall_dir
+            return
+        self._wall_dir_rad += min(1.0, ds_m / mem) * (wall_dir - self._wall_dir_rad)
 
     def curvature(self, e_m: float, psi_rad: float) -> tuple[float, bool]:
         """The law's curvature (1/m) for an offset and yaw, and whether it saturated (no integral term)."""
@@ -189,8 +238,12 @@ class TrackingController:
         wall: WallMeasurement | None,
         stamp_s: float,
         obstacle_ahead_m: float | None = None,
+        odom: Pose2D | None = None,
     ) -> ControlOutput:
         """One control step.
+
+        ``odom`` (optional, base_link in the odometry frame): dead reckoning
+        through gaps then uses the measured motion instead of the commands.
 
         A measured ``estimate`` (or, without one, the raw ``wall``) resets
         the state; otherwise the controller dead-reckons and slows.  A raw
@@ -202,7 +255,9 @@ class TrackingController:
         watch = self._watch
         stamp = float(stamp_s)
         dt = watch.tick(stamp)
-        self._propagate(dt)
+        if odom is not None and not isinstance(odom, Pose2D):
+            raise InputError(f"odom must be a Pose2D or None, got {type(odom).__name__}")
+        self._propagate(dt, odom)
         blocked = obstacle_danger(obstacle_ahead_m, c.safety)
         if blocked:
             return self._stop(blocked)
@@ -239,12 +294,25 @@ class TrackingController:
             why = self._disagrees(cand[1], cand[2], force=True)
             if not why and wall is not None and raw_ok:
                 why = self._disagrees(wall.distance_m, wall.heading_deg, force=True)
+            d_dr = c.d_des_m + c.side_sign * self.e_m
+            closer = (wall is not None and raw_ok and cand[1] < d_dr - c.reacquire_consistency_m
+                      and wall.distance_m < d_dr - c.reacquire_consistency_m
+                      and abs(cand[2]) <= c.reacquire_window_deg and abs(wall.heading_deg) <= c.reacquire_window_deg)
+            if closer:
+                # a parallel face closer than dead reckoning says: the robot may be heading into it; take it now
+                # (planes inside a gap, trunks and the far canopy, lie beyond the face, never closer)
+                why = ""
+                self._probation_m = c.reacquire_probation_m
             if why:
                 self._probation_m = 0.0
+                self._anchor = None
                 absurd = why
                 cand = None
             else:
-                self._probation_m = (self._probation_m or 0.0) + abs(self._cmd.vx_mps) * dt
+                if self._anchor is None and not closer:
+                    self._anchor = (c.side_sign * (cand[1] - c.d_des_m), math.radians(cand[2]))
+                    self._blind_at_reacquire_m = max(self._blind_at_reacquire_m, watch.blind_distance_m)
+                self._probation_m = (self._probation_m or 0.0) + (0.0 if closer else abs(self._cmd.vx_mps) * dt)
                 # a plane that agrees with dead reckoning is evidence of the face: the blind limit restarts
                 watch.measured(stamp)
                 if self._probation_m < c.reacquire_probation_m:
@@ -252,8 +320,15 @@ class TrackingController:
                     cand = None
         if cand is not None:
             self._probation_m = None
+            self._anchor = None
+            self._blind_at_reacquire_m = 0.0
             source, d_m, h_deg, sigma = cand
             self._set_from(d_m, h_deg)
+            self._remember_heading(abs(self._cmd.vx_mps) * max(dt, 0.0))
+        elif self._was_measured and self._have_state and self._wall_dir_rad is not None:
+            # entering a blind stretch: dead-reckon from the averaged heading, not the last local one
+            self.psi_rad = self._yaw_int_rad - self._wall_dir_rad
+        self._was_measured = bool(source)
         factor = 1.0
         notes: list[str] = []
         if source:
