@@ -13,7 +13,7 @@ from vinerow.control.safety import SafetyConfig
 from vinerow.control.tracking import TrackingConfig, TrackingController
 from vinerow.errors import ConfigError, InputError
 from vinerow.estimation.filters import ConstantVelocityKalman
-from vinerow.records import Decision, RowEstimate, WallMeasurement
+from vinerow.records import Decision, Pose2D, RowEstimate, WallMeasurement
 
 
 def wall(distance_m: float, heading_deg: float, stamp_s: float = 0.0) -> WallMeasurement:
@@ -245,3 +245,74 @@ def test_a_single_too_close_frame_does_not_stop() -> None:
     assert "1 of 3" in out.reason
     out = ctl.step(None, wall(0.6, 0.0), 2 / 30)
     assert out.decision is not Decision.STOP
+
+
+# --- gaps: odometry dead reckoning, heading memory, re-acquisition ---------------------------------
+
+
+def test_dead_reckoning_uses_odometry_when_given() -> None:
+    """The robot really turns 5 deg in a gap (the commands said straight): odometry carries that into psi."""
+    ctl = TrackingController(TrackingConfig())
+    ctl.step(None, wall(0.6, 0.0), 0.0, odom=Pose2D(0.0, 0.0, 0.0))
+    yaw = math.radians(5.0)
+    out = None
+    for k in range(1, 31):  # 1 m blind at 1 m/s, yawed 5 deg left (away from a wall on the right)
+        s = k / 30
+        out = ctl.step(None, None, s, odom=Pose2D(s * math.cos(yaw), s * math.sin(yaw), yaw))
+    assert out is not None
+    assert out.decision is Decision.SLOW
+    assert math.degrees(ctl.psi_rad) == pytest.approx(5.0, abs=0.01)
+    assert ctl.e_m == pytest.approx(math.sin(yaw) * (29 / 30), abs=0.01)  # the first odom step lacks yaw
+    assert out.command.wz_radps < 0  # steering back to the line
+    with pytest.raises(InputError):
+        ctl.step(None, None, 2.0, odom=(0.0, 0.0, 0.0))  # type: ignore[arg-type]
+
+
+def test_a_gap_starts_from_the_averaged_heading_not_the_last_plane() -> None:
+    """Planes at 0 deg for 2 m, then one at +4 deg just before the gap: dead reckoning starts near 0 deg."""
+    ctl = TrackingController(TrackingConfig())
+    t = 0.0
+    for k in range(60):
+        t = k / 30
+        ctl.step(None, wall(0.6, 0.0, t), t, odom=Pose2D(t, 0.0, 0.0))
+    t += 1 / 30
+    ctl.step(None, wall(0.6, 4.0, t), t, odom=Pose2D(t, 0.0, 0.0))
+    assert math.degrees(ctl.psi_rad) == pytest.approx(4.0)
+    t += 1 / 30
+    ctl.step(None, None, t, odom=Pose2D(t, 0.0, 0.0))
+    assert abs(math.degrees(ctl.psi_rad)) < 0.5
+    off = TrackingController(TrackingConfig(heading_memory_m=0.0))
+    off.step(None, wall(0.6, 4.0, 0.0), 0.0, odom=Pose2D(0.0, 0.0, 0.0))
+    off.step(None, None, 1 / 30, odom=Pose2D(1 / 30, 0.0, 0.0))
+    assert math.degrees(off.psi_rad) == pytest.approx(4.0)
+
+
+def _blind_then(ctl: TrackingController, planes: list[tuple[float, float]]) -> list[bool]:
+    """2 m without planes at 0.5 m/s (odometry straight), then the given planes one a frame: followed or not."""
+    ctl.step(None, wall(0.6, 0.0, 0.0), 0.0, odom=Pose2D(0.0, 0.0, 0.0))
+    t = 0.0
+    for _ in range(120):
+        t += 1 / 30
+        ctl.step(None, None, t, odom=Pose2D(0.5 * t, 0.0, 0.0))
+    out = []
+    for d, h in planes:
+        t += 1 / 30
+        out.append(ctl.step(None, wall(d, h, t), t, odom=Pose2D(0.5 * t, 0.0, 0.0)).reason.startswith("raw"))
+    return out
+
+
+def test_after_a_gap_a_face_is_taken_once_its_planes_agree_with_each_other() -> None:
+    # the face beyond the gap is 12 cm farther: within the dead-reckoning window, and consistent
+    followed = _blind_then(TrackingController(TrackingConfig()), [(0.72, 1.0)] * 60)
+    assert not followed[0]  # probation
+    assert followed[-1]  # after 0.3 m of agreeing planes
+    # planes that jump about (trunks, posts, the far canopy) never pass the probation
+    jumpy = [(0.72, 1.0), (0.82, 8.0)] * 30
+    assert not any(_blind_then(TrackingController(TrackingConfig()), jumpy))
+
+
+def test_after_a_gap_a_closer_parallel_face_is_taken_at_once() -> None:
+    # 12 cm closer than dead reckoning: the robot may be heading into it
+    assert _blind_then(TrackingController(TrackingConfig()), [(0.48, -3.0)]) == [True]
+    # a closer plane across the row (an end face) is not
+    assert _blind_then(TrackingController(TrackingConfig()), [(0.48, -30.0)]) == [False]
