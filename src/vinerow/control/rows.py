@@ -347,9 +347,10 @@ class RowEndConfig:
 
     max_gap_m: float = 3.0  # issue 5: gaps of missing vines up to 3 m are never an end
     margin_m: float = 1.0  # plus this: odometry error and the partial planes rejected at the gap edges (~0.4 m)
-    # added to the last measured position along the row: the camera still sees the canopy behind it after the end;
-    # calibrated in the simulator (block scenario, seed 0: the 8 ends were found 0.18 m late on average)
-    end_offset_m: float = -0.18
+    # added to the last measured position along the row, calibrated in the simulator: without partial planes
+    # (PipelineConfig.min_coverage) the last plane is seen before the end (block and block_gaps, seed 0: the 16 ends
+    # were found 0.33 m early with -0.18, the offset calibrated when the camera still took partial planes at the end)
+    end_offset_m: float = 0.15
     # map-aided early end: the canopy gone for min_blind_m within expected_end_tolerance_m of the side's known end
     expected_end_tolerance_m: float | None = 1.0  # None: camera and distance only
     min_blind_m: float = 1.0
@@ -571,7 +572,7 @@ class Mission:
         ended = self.detector.update(pose, face_now, remaining)
         if ended:
             return self._row_end(pose)
-        out = self.tracker.step(estimate, wall, stamp_s)
+        out = self.tracker.step(estimate, wall, stamp_s, odom=pose)
         return self._out(out.command, out.decision, f"row side {i}: {out.reason}", "follow")
 
     def _begin_follow(self, estimate: RowEstimate | None, wall: WallMeasurement | None, pose: Pose2D,
@@ -581,7 +582,7 @@ class Mission:
         self.detector.reset()
         self.detector.update(pose, True)
         self.tracker.reset()
-        out = self.tracker.step(estimate, wall, stamp_s)
+        out = self.tracker.step(estimate, wall, stamp_s, odom=pose)
         return self._out(out.command, out.decision, f"row side {self.side_index}: {why}; {out.reason}", "follow")
 
     def _row_end(self, pose: Pose2D) -> MissionOutput:
