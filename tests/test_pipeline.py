@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from support import wall
 from vinerow.config import CameraMount
 from vinerow.control.rows import MissionConfig, RowSide
 from vinerow.control.safety import SafetyConfig
@@ -14,7 +15,7 @@ from vinerow.control.tracking import TrackingConfig
 from vinerow.errors import ConfigError, InputError
 from vinerow.geometry import Transform
 from vinerow.pipeline import FrameResult, PipelineConfig, RowPipeline
-from vinerow.records import Decision, Pose2D, WallMeasurement
+from vinerow.records import Decision, Pose2D
 
 CAM_TO_BASE = Transform.from_mount(CameraMount())
 
@@ -40,18 +41,6 @@ def wall_cloud(distance_m: float, yaw_deg: float, h: int = 48, w: int = 64, nois
     return pts.astype(np.float32)
 
 
-def wall(distance_m: float, heading_deg: float, stamp_s: float = 0.0) -> WallMeasurement:
-    h = math.radians(heading_deg)
-    n = np.array([-math.sin(h), -math.cos(h), 0.0])
-    return WallMeasurement(
-        stamp_s=stamp_s,
-        distance_m=distance_m,
-        thesis_distance_m=math.hypot(distance_m, 0.7),
-        nx=float(n[0]),
-        heading_deg=heading_deg,
-        normal_base=n,
-        point_base=np.array([0.0, -distance_m, 0.7]),
-    )
 
 
 def test_a_cloud_of_a_known_wall_gives_its_distance_and_heading() -> None:

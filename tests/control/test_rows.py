@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from support import wall
 from vinerow.control.rows import (
     Mission,
     MissionConfig,
@@ -21,22 +22,7 @@ from vinerow.control.rows import (
 )
 from vinerow.errors import ConfigError, InputError
 from vinerow.estimation.filters import ConstantVelocityKalman
-from vinerow.records import Decision, Pose2D, WallMeasurement
-
-
-def wall(distance_m: float, heading_deg: float, stamp_s: float = 0.0) -> WallMeasurement:
-    h = math.radians(heading_deg)
-    n = np.array([-math.sin(h), -math.cos(h), 0.0])
-    return WallMeasurement(
-        stamp_s=stamp_s,
-        distance_m=distance_m,
-        thesis_distance_m=math.hypot(distance_m, 0.7),
-        nx=float(n[0]),
-        heading_deg=heading_deg,
-        normal_base=n,
-        point_base=np.array([0.0, -distance_m, 0.7]),
-    )
-
+from vinerow.records import Decision, Pose2D
 
 # --- Dubins ------------------------------------------------------------------------------------
 

@@ -11,26 +11,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from support import wall
 from vinerow.config import CameraMount
 from vinerow.control.safety import SafetyConfig
 from vinerow.control.thesis import ThesisController, ThesisControllerConfig, nx_from_heading
 from vinerow.errors import ConfigError, InputError
 from vinerow.geometry import Transform, wall_from_plane
-from vinerow.records import Decision, Plane, RowEstimate, WallMeasurement
-
-
-def wall(distance_m: float, heading_deg: float, stamp_s: float = 0.0) -> WallMeasurement:
-    h = math.radians(heading_deg)
-    n = np.array([-math.sin(h), -math.cos(h), 0.0])
-    return WallMeasurement(
-        stamp_s=stamp_s,
-        distance_m=distance_m,
-        thesis_distance_m=math.hypot(distance_m, 0.7),
-        nx=float(n[0]),
-        heading_deg=heading_deg,
-        normal_base=n,
-        point_base=np.array([0.0, -distance_m, 0.7]),
-    )
+from vinerow.records import Decision, Plane, RowEstimate
 
 
 class Listing:

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from support import wall
 from vinerow.errors import ConfigError, EstimationError
 from vinerow.estimation.filters import (
     ConstantVelocityKalman,
@@ -22,22 +23,6 @@ from vinerow.estimation.filters import (
     make_filter,
     thesis_transition,
 )
-from vinerow.records import WallMeasurement
-
-
-def wall(distance_m: float, heading_deg: float, stamp_s: float = 0.0) -> WallMeasurement:
-    h = math.radians(heading_deg) if math.isfinite(heading_deg) else 0.0
-    n = np.array([-math.sin(h), -math.cos(h), 0.0])
-    return WallMeasurement(
-        stamp_s=stamp_s,
-        distance_m=distance_m,
-        thesis_distance_m=math.hypot(distance_m, 0.7),
-        nx=float(n[0]),
-        heading_deg=heading_deg,
-        normal_base=n,
-        point_base=np.array([0.0, -distance_m, 0.7]),
-    )
-
 
 # --- thesis filter -------------------------------------------------------------------------------
 
