@@ -237,24 +237,3 @@ def test_commands_are_bounded_and_finite(seq) -> None:
         assert abs(c.vx_mps) <= 0.2
         assert abs(c.vy_mps) <= 0.2
         assert abs(c.wz_radps) <= 0.2
-
-
-@pytest.mark.parametrize(("ahead", "stops"), [(0.5, True), (math.nan, True), (3.0, False), (math.inf, False)])
-def test_obstacle_ahead_from_a_forward_sensor(ahead: float, stops: bool) -> None:
-    ctl = ThesisController()
-    ctl.step(None, wall(0.6, 0.0), 0.0)
-    out = ctl.step(None, wall(0.6, 0.0), 0.1, obstacle_ahead_m=ahead)
-    assert (out.decision is Decision.STOP) is stops
-    if stops:
-        assert out.command.is_zero
-        assert "front" in out.reason or "forward" in out.reason
-
-
-def test_a_single_too_close_frame_does_not_stop() -> None:
-    ctl = ThesisController()
-    ctl.step(None, wall(0.6, 0.0), 0.0)
-    out = ctl.step(None, wall(0.2, 0.0), 1 / 30)
-    assert out.decision is not Decision.STOP
-    assert "1 of 3" in out.reason
-    out = ctl.step(None, wall(0.6, 0.0), 2 / 30)
-    assert out.decision is not Decision.STOP

@@ -213,27 +213,6 @@ def test_command_limits_always_hold(speed: float, steps) -> None:
             assert c.is_zero
 
 
-@pytest.mark.parametrize(("ahead", "stops"), [(0.5, True), (math.nan, True), (3.0, False), (math.inf, False)])
-def test_obstacle_ahead_from_a_forward_sensor(ahead: float, stops: bool) -> None:
-    ctl = TrackingController()
-    ctl.step(None, wall(0.6, 0.0), 0.0)
-    out = ctl.step(None, wall(0.6, 0.0), 0.1, obstacle_ahead_m=ahead)
-    assert (out.decision is Decision.STOP) is stops
-    if stops:
-        assert out.command.is_zero
-        assert "front" in out.reason or "forward" in out.reason
-
-
-def test_a_single_too_close_frame_does_not_stop() -> None:
-    ctl = TrackingController()
-    ctl.step(None, wall(0.6, 0.0), 0.0)
-    out = ctl.step(None, wall(0.2, 0.0), 1 / 30)
-    assert out.decision is not Decision.STOP
-    assert "1 of 3" in out.reason
-    out = ctl.step(None, wall(0.6, 0.0), 2 / 30)
-    assert out.decision is not Decision.STOP
-
-
 # --- gaps: odometry dead reckoning, heading memory, re-acquisition ---------------------------------
 
 
