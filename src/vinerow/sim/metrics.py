@@ -20,8 +20,13 @@ from typing import Any
 
 import numpy as np
 
+from vinerow.errors import InputError
 from vinerow.records import FloatArray
 from vinerow.sim.world import Face
+
+ENTRY_M = 1.0  # issue 5: "lateral error on entering the next row": over its first metre
+FALSE_END_M = 1.0  # a row end declared more than this before the true end is a false one (a gap taken for the end)
+LOCATED_M = 0.25  # issue 5: "each row end located within 0.25 m"
 
 
 @dataclass(frozen=True)
@@ -170,16 +175,41 @@ def metrics_table(metrics: dict[str, Any]) -> str:
 
 def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m: float, t: FloatArray,
                      x: FloatArray, y: FloatArray, yaw: FloatArray, side_index: Sequence[int | None],
-                     phase: Sequence[str], tolerance_m: float = 0.1,
-                     bin_m: float = 0.1) -> tuple[list[dict[str, Any]], FloatArray, FloatArray]:
+                     phase: Sequence[str], tolerance_m: float = 0.1, bin_m: float = 0.1,
+                     entry_m: float = ENTRY_M) -> tuple[list[dict[str, Any]], FloatArray, FloatArray]:
     """Per row side of a mission: coverage, lateral RMS and time; and all in-row (lateral, heading) errors.
 
     Coverage is the fraction of the face's length (in ``bin_m`` bins along
     the row) next to which the robot drove, while on that side (phases
     ``enter`` / ``follow``), within ``tolerance_m`` of the set distance.
+
+    ``entry_lateral_error_m`` is the largest |lateral error| over the first
+    ``entry_m`` (1.0 m) of the side the robot drove on it: the samples on
+    that side (phases ``enter`` / ``follow``) whose closest face point is
+    inside the face and whose progress along the face *in driving order*
+    (``along_m`` forwards, ``length - along_m`` backwards) is at most
+    ``p0 + entry_m``, where ``p0`` is the smallest such progress (0 when the
+    robot reached the side at its start; a side entered 2 m late is judged
+    over its metre 2-3, not skipped).  NaN if the robot was never next to
+    the side.  ``row_end_error_m`` is NaN here; :func:`mark_row_ends` fills it.
     """
+    _check_positive(entry_m, "entry_m")
+    _check_positive(tolerance_m, "tolerance_m")
+    _check_positive(bin_m, "bin_m")
+    if len(faces) != len(forward):
+        raise InputError(f"row_side_metrics: {len(faces)} faces but {len(forward)} directions")
     t = np.asarray(t, dtype=np.float64)
-    idx = np.array([-1 if s is None else int(s) for s in side_index])
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    yaw = np.asarray(yaw, dtype=np.float64)
+    n = len(t)
+    if not (len(x) == len(y) == len(yaw) == len(side_index) == len(phase) == n):
+        raise InputError("row_side_metrics: t, x, y, yaw, side_index and phase must have the same length, got "
+                         f"{n}, {len(x)}, {len(y)}, {len(yaw)}, {len(side_index)}, {len(phase)}")
+    if n and not (np.all(np.isfinite(t)) and np.all(np.isfinite(x)) and np.all(np.isfinite(y))
+                  and np.all(np.isfinite(yaw))):
+        raise InputError("row_side_metrics: the trajectory (t, x, y, yaw) must be finite")
+    idx = np.array([-1 if s is None else int(s) for s in side_index], dtype=np.int64)
     on_side = np.array([p in ("enter", "follow") for p in phase], dtype=bool)
     dt = np.diff(t, append=t[-1] if len(t) else 0.0)
     out = []
@@ -190,7 +220,9 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
         length = float(face.s_m[-1])
         nbins = max(1, math.ceil(length / bin_m))
         if not sel.any():
-            out.append({"name": face.name, "coverage": 0.0, "lateral_error_rms_m": math.nan, "time_s": 0.0})
+            out.append({"name": face.name, "coverage": 0.0, "lateral_error_rms_m": math.nan,
+                        "lateral_error_max_m": math.nan, "time_s": 0.0, "row_end_error_m": math.nan,
+                        "entry_lateral_error_m": math.nan, "false_row_end": False, "row_end_located": False})
             continue
         err = face_errors(face, x[sel], y[sel], yaw[sel], distance_m, fwd)
         ok = err.inside & (np.abs(err.lateral_m) <= tolerance_m)
@@ -199,13 +231,161 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
         inside = err.inside
         lat_all.append(err.lateral_m[inside])
         head_all.append(err.heading_rad[inside])
+        entry = math.nan
+        if inside.any():
+            progress = err.along_m[inside] if fwd else length - err.along_m[inside]
+            first = progress <= float(np.min(progress)) + entry_m
+            entry = float(np.max(np.abs(err.lateral_m[inside][first])))
         out.append({
             "name": face.name,
             "coverage": round(covered / nbins, 4),
             "lateral_error_rms_m": _rms(err.lateral_m[inside]),
             "lateral_error_max_m": float(np.max(np.abs(err.lateral_m[inside]))) if inside.any() else math.nan,
             "time_s": round(float(np.sum(dt[sel])), 3),
+            "row_end_error_m": math.nan,
+            "entry_lateral_error_m": entry,
+            "false_row_end": False,
+            "row_end_located": False,
         })
     lat = np.concatenate(lat_all) if lat_all else np.zeros(0)
     head = np.concatenate(head_all) if head_all else np.zeros(0)
     return out, lat, head
+
+
+def _check_positive(value: float, name: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise InputError(f"{name} must be a positive finite number, got {value!r}")
+
+
+def mark_row_ends(per_side: Sequence[dict[str, Any]], end_errors_m: dict[int, float],
+                  false_end_m: float = FALSE_END_M, located_m: float = LOCATED_M) -> list[dict[str, Any]]:
+    """Copies of the per-side dicts with where the mission found each row end against the true end.
+
+    ``end_errors_m``: row side index -> (arc length along the side, in
+    driving order, where the mission declared its end) minus (the side's
+    length); negative when declared early.  Each side gains
+    ``row_end_error_m`` (NaN when no end was declared for it),
+    ``false_row_end`` (declared more than ``false_end_m`` before the true
+    end: a gap, or something else, taken for the end) and
+    ``row_end_located`` (``|row_end_error_m| <= located_m``; False without an
+    end).
+    """
+    _check_positive(false_end_m, "false_end_m")
+    _check_positive(located_m, "located_m")
+    out = [dict(s) for s in per_side]
+    for i, err in end_errors_m.items():
+        if not (0 <= int(i) < len(out)):
+            raise InputError(f"row end for row side {i}, but there are {len(out)} row sides")
+        if not math.isfinite(err):
+            raise InputError(f"row end error of row side {i} must be finite, got {err!r}")
+        out[int(i)]["row_end_error_m"] = round(float(err), 3)
+    for s in out:
+        err = float(s.get("row_end_error_m", math.nan))
+        s["row_end_error_m"] = err
+        s["false_row_end"] = bool(math.isfinite(err) and err < -false_end_m)
+        s["row_end_located"] = bool(math.isfinite(err) and abs(err) <= located_m)
+    return out
+
+
+STOP_KINDS = ("lost_row", "side_not_found", "too_close", "obstacle", "other_stop")
+
+
+def stop_kind(reason: str) -> str:
+    """Classify a controller's stop reason (the texts of control.safety, control.tracking, control.rows)."""
+    r = reason.lower()
+    if "lost row" in r or "no measurement yet" in r:
+        return "lost_row"
+    if "not found" in r:
+        return "side_not_found"
+    if "too close" in r:
+        return "too_close"
+    if "wall in front" in r or "forward sensor" in r:
+        return "obstacle"
+    return "other_stop"
+
+
+def stop_events(t: FloatArray, decision: Sequence[str], reason: Sequence[str],
+                phase: Sequence[str], row_side: Sequence[int | None] | None = None) -> list[dict[str, Any]]:
+    """Every stop of a run that is not the mission's end: one entry per run of consecutive ``stop`` frames.
+
+    A frame counts when its decision is ``"stop"`` and its mission phase is
+    not ``"done"`` (the mission's "mission complete" stop).  Each event has
+    ``t_s`` (first stop frame), ``duration_s`` (to the next non-stop frame,
+    or to the last frame), ``kind`` (:func:`stop_kind` of the first frame's
+    reason), ``reason``, ``row_side``, ``phase`` and ``resumed`` (a non-stop
+    frame followed: the robot went on by itself).  The time limit is no stop
+    (the loop ends without one).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    n = len(t)
+    if not (len(decision) == len(reason) == len(phase) == n) or (row_side is not None and len(row_side) != n):
+        raise InputError("stop_events: t, decision, reason, phase (and row_side) must have the same length")
+    events: list[dict[str, Any]] = []
+    i = 0
+    while i < n:
+        if decision[i] != "stop" or phase[i] == "done":
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and decision[j + 1] == "stop" and phase[j + 1] != "done":
+            j += 1
+        resumed = j + 1 < n and decision[j + 1] != "stop"
+        end_t = float(t[j + 1]) if j + 1 < n else float(t[j])
+        events.append({
+            "t_s": round(float(t[i]), 3),
+            "duration_s": round(end_t - float(t[i]), 3),
+            "kind": stop_kind(reason[i]),
+            "reason": reason[i],
+            "row_side": None if row_side is None else row_side[i],
+            "phase": phase[i],
+            "resumed": bool(resumed),
+        })
+        i = j + 1
+    return events
+
+
+def _nanmax_abs(values: Sequence[float]) -> float:
+    a = np.abs(np.asarray([v for v in values if math.isfinite(v)], dtype=np.float64))
+    return float(a.max()) if len(a) else math.nan
+
+
+def mission_summary(per_side: Sequence[dict[str, Any]], collisions: int, stops: Sequence[dict[str, Any]],
+                    end_reason: str) -> dict[str, Any]:
+    """Top-level mission metrics from :func:`mark_row_ends`'s per-side dicts and :func:`stop_events`.
+
+    ``interventions`` = collisions + false row ends + stops (every stop of
+    :func:`stop_events`: lost row, row side not found, wall too close,
+    obstacle, any other; whether or not the robot went on by itself); the
+    mission's "mission complete" stop and the time limit are not counted.
+    ``interventions_by_kind`` splits the count.  ``max_row_end_error_m`` is
+    the largest |row end error| over the ends found (NaN if none);
+    ``row_ends_found`` says how many sides had one.  ``max_entry_lateral_error_m``
+    is over the sides reached (NaN if none).  ``mission_complete``: the loop
+    ended because the mission was done.
+    """
+    if isinstance(collisions, bool) or not isinstance(collisions, (int, np.integer)) or collisions < 0:
+        raise InputError(f"collisions must be a count >= 0, got {collisions!r}")
+    for s in per_side:
+        missing = {"coverage", "row_end_error_m", "entry_lateral_error_m", "false_row_end"} - set(s)
+        if missing:
+            raise InputError(f"row side {s.get('name', '?')!r} lacks {sorted(missing)} (run mark_row_ends first)")
+    false_ends = sum(1 for s in per_side if s["false_row_end"])
+    by_kind = {"collision": int(collisions), "false_row_end": false_ends, **dict.fromkeys(STOP_KINDS, 0)}
+    for e in stops:
+        kind = e.get("kind")
+        if kind not in STOP_KINDS:
+            raise InputError(f"unknown stop kind {kind!r}")
+        by_kind[kind] += 1
+    ends = [float(s["row_end_error_m"]) for s in per_side]
+    return {
+        "mission_complete": end_reason == "mission_done",
+        "false_row_ends": false_ends,
+        "min_coverage": min((float(s["coverage"]) for s in per_side), default=math.nan),
+        "row_ends_found": sum(1 for e in ends if math.isfinite(e)),
+        "row_ends_located": sum(1 for s in per_side if s.get("row_end_located")),
+        "max_row_end_error_m": _nanmax_abs(ends),
+        "max_entry_lateral_error_m": _nanmax_abs([float(s["entry_lateral_error_m"]) for s in per_side]),
+        "stops": [dict(e) for e in stops],
+        "interventions": int(sum(by_kind.values())),
+        "interventions_by_kind": by_kind,
+    }

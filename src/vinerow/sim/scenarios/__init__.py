@@ -10,7 +10,9 @@ suite of ``vinerow compare``: ``straight``, ``curved``, ``gaps``, ``noisy``
 (30 % of the depth pixels missing) and ``sun`` (sunlight artefacts).
 ``block_gaps``: the block with a 1 m, 2 m and 3 m gap in every row.
 ``endurance``: 4 rows of 250 m with a 1 m and a 2 m gap every 25 m and 30 %
-dropped pixels, the whole-block mission (2 km of row sides).
+dropped pixels, the whole-block mission (2 km of row sides); ``endurance_clean``
+is the same block without the gaps and the dropped pixels (same rows, length
+and seeds), the reference for endurance's lateral RMS.
 
 :func:`run_scenario` builds the world, camera, pipeline, arbiter and robot
 and runs the closed loop; it is what ``vinerow sim`` calls.
@@ -28,7 +30,15 @@ import numpy as np
 from vinerow.errors import ConfigError
 from vinerow.sim.camera import CameraConfig
 from vinerow.sim.loop import LoopConfig, ProgressCallback, SimResult, run_closed_loop
-from vinerow.sim.metrics import face_errors, filter_errors, row_side_metrics, summarize_errors
+from vinerow.sim.metrics import (
+    face_errors,
+    filter_errors,
+    mark_row_ends,
+    mission_summary,
+    row_side_metrics,
+    stop_events,
+    summarize_errors,
+)
 from vinerow.sim.world import CanopySpec, Face, World, WorldSpec, block_spec
 
 CONTROLLERS = ("thesis", "tracking")
@@ -74,6 +84,12 @@ def _endurance(seed: int) -> WorldSpec:
     return block_spec(seed=seed, length_m=length, gaps=gaps, name="endurance")
 
 
+def _endurance_clean(seed: int) -> WorldSpec:
+    """The endurance block without its gaps (same rows, length and seed): the reference for its lateral RMS."""
+    spec = _endurance(seed)
+    return replace(spec, name="endurance_clean", rows=tuple(replace(r, gaps=()) for r in spec.rows))
+
+
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
@@ -97,6 +113,9 @@ SCENARIOS: dict[str, Scenario] = {
                  mission=True),
         Scenario("endurance", "2 km of row sides (4 x 250 m) with 1 m and 2 m gaps and 30 % of the pixels dropped",
                  _endurance, camera=CameraConfig(dropout=0.3), controller="tracking", filter="cv",
+                 start_along_m=0.0, max_time_s=6000.0, mission=True),
+        Scenario("endurance_clean", "the endurance block (4 x 250 m) without gaps and without dropped pixels: "
+                 "endurance's reference", _endurance_clean, controller="tracking", filter="cv",
                  start_along_m=0.0, max_time_s=6000.0, mission=True),
     )
 }
@@ -223,19 +242,35 @@ def run_scenario(
 
 
 def _mission_metrics(result: SimResult, world: World, pipeline: Any) -> None:
-    """Per row side coverage, RMS and time; where each row end was found against the true end."""
+    """Per row side coverage, RMS, time, entry error and where its end was found; the mission's interventions.
+
+    Per side (``metrics["row_sides"]``, :func:`vinerow.sim.metrics.row_side_metrics`
+    and :func:`~vinerow.sim.metrics.mark_row_ends`): ``coverage``,
+    ``lateral_error_rms_m``, ``lateral_error_max_m``, ``time_s``,
+    ``entry_lateral_error_m`` (largest |lateral error| over the first 1.0 m
+    driven on the side), ``row_end_error_m`` (declared end minus true end, NaN
+    if none), ``false_row_end`` (declared > 1.0 m early) and
+    ``row_end_located`` (within 0.25 m).  Top level
+    (:func:`~vinerow.sim.metrics.mission_summary`): ``false_row_ends``,
+    ``min_coverage``, ``max_row_end_error_m``, ``max_entry_lateral_error_m``,
+    ``stops`` (every stop that is not "mission complete"), ``interventions``
+    (collisions + false row ends + those stops) and ``interventions_by_kind``.
+    """
     faces = block_faces(world)
     sides = block_sides(world)
     per_side, lat, head = row_side_metrics(faces, [f.side == "left" for f in faces], world.spec.follow.distance_m,
                                            result.t, result.x, result.y, result.yaw, result.extra["row_side"],
                                            result.extra["phase"])
-    ends = getattr(pipeline.controller, "row_ends", [])
-    for end in ends:
+    end_errors: dict[int, float] = {}
+    for end in getattr(pipeline.controller, "row_ends", []):
         i = int(end.row_side)
         if 0 <= i < len(per_side):
-            per_side[i]["row_end_error_m"] = round(float(end.progress_m) - float(sides[i].length_m), 3)
+            end_errors[i] = float(end.progress_m) - float(sides[i].length_m)
+    per_side = mark_row_ends(per_side, end_errors)
     result.metrics["row_sides"] = per_side
     result.metrics["row_sides_done"] = sum(1 for s in per_side if s["coverage"] > 0)
+    stops = stop_events(result.t, result.decision, result.reason, result.extra["phase"], result.extra["row_side"])
+    result.metrics.update(mission_summary(per_side, len(result.collisions), stops, result.end_reason))
     # over the whole block the errors are against each side's own face, not the first one
     result.metrics.update(summarize_errors(lat, head))
     d = world.spec.follow.distance_m
