@@ -357,3 +357,102 @@ def test_endurance_clean_is_endurance_without_gaps_and_dropouts() -> None:
     cli_sim.register(parser.add_subparsers())
     sub = parser._subparsers._group_actions[0].choices["sim"]  # type: ignore[union-attr]
     assert "endurance_clean" in sub.format_help()
+
+
+# --- bench/missions.py: argument parsing, resuming, table and targets (no simulation) ---------------
+
+
+@pytest.fixture(scope="module")
+def bench() -> Any:
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "bench" / "missions.py"
+    spec = importlib.util.spec_from_file_location("bench_missions", path)
+    assert spec is not None
+    assert spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bench_seed_lists(bench: Any) -> None:
+    assert bench.parse_seeds("0-3") == [0, 1, 2, 3]
+    assert bench.parse_seeds("0,3,5") == [0, 3, 5]
+    assert bench.parse_seeds("5, 0-2,1") == [0, 1, 2, 5]
+    for bad in ("", "a", "3-1", "-1", "1,,2", "0-x"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            bench.parse_seeds(bad)
+    args = bench.build_parser().parse_args(["--scenario", "block", "--seeds", "0-1", "--baseline"])
+    jobs = bench.make_jobs(args)
+    assert [(j["role"], j["scenario"], j["seed"]) for j in jobs] == [
+        ("main", "block", 0), ("main", "block", 1), ("baseline", "default", 0), ("baseline", "default", 1)]
+    assert jobs[2]["controller"] == "thesis"
+    assert jobs[2]["filter"] == "none"
+
+
+def _record(seed: int, **over: Any) -> dict[str, Any]:
+    sides = [{"name": f"s{i}", "coverage": 1.0, "row_end_error_m": 0.05, "entry_lateral_error_m": 0.02,
+              "false_row_end": False, "row_end_located": True} for i in range(8)]
+    m = {"end_reason": "mission_done", "mission_complete": True, "collisions": 0, "row_sides": sides,
+         "row_sides_done": 8, "min_coverage": 0.99, "row_ends_found": 8, "max_row_end_error_m": 0.1,
+         "max_entry_lateral_error_m": 0.03, "false_row_ends": 0, "interventions": 0,
+         "lateral_error_rms_m": 0.012, "lateral_error_max_m": 0.05}
+    m.update(over)
+    return {"job": {"role": "main", "scenario": "block", "seed": seed}, "metrics": m, "wall_s": 100.0}
+
+
+def test_bench_targets_pass_and_name_the_worst_seed(bench: Any) -> None:
+    good = {s: _record(s) for s in range(3)}
+    assert all(t["pass"] for t in bench.targets("block", good))
+    bad = dict(good)
+    bad[1] = _record(1, false_row_ends=1, interventions=1, max_row_end_error_m=2.0)
+    bad[2] = _record(2, min_coverage=0.9, max_entry_lateral_error_m=0.12)
+    res = {t["target"]: t for t in bench.targets("block", bad)}
+    assert res["no gap taken for a row end (false row ends)"]["pass"] is False
+    assert res["no gap taken for a row end (false row ends)"]["worst_seed"] == 1
+    assert res["every side covered >= 95 %"]["worst_seed"] == 2
+    assert res["every side covered >= 95 %"]["worst"] == pytest.approx(0.9)
+    assert res["entry lateral error <= 0.1 m"]["worst_seed"] == 2
+    assert res["no collisions"]["pass"] is True
+    missing = {0: _record(0, row_ends_found=7)}  # a side without an end fails the row-end target
+    res = {t["target"]: t for t in bench.targets("block", missing)}
+    assert res["every row end found and within 0.25 m"]["pass"] is False
+    raised = {0: _record(0), 1: {"job": {"seed": 1}, "error": "SimulationError: boom", "wall_s": 1.0}}
+    assert not any(t["pass"] for t in bench.targets("block", raised))
+
+
+def test_bench_endurance_targets_against_the_reference(bench: Any) -> None:
+    main = {0: _record(0, lateral_error_rms_m=0.020), 1: _record(1, lateral_error_rms_m=0.031, interventions=2)}
+    ref = {0: _record(0, lateral_error_rms_m=0.015), 1: _record(1, lateral_error_rms_m=0.019)}
+    res = bench.targets("endurance", main, ref)
+    assert [t["pass"] for t in res] == [False, False]
+    assert res[0]["worst_seed"] == 1
+    assert res[1]["worst_seed"] == 1
+    assert res[1]["worst"] == pytest.approx(0.012)
+    assert bench.targets("endurance", main)[1]["pass"] is None  # not measured without a reference
+
+
+def test_bench_table_and_resume(bench: Any, tmp_path: Any) -> None:
+    main = {0: _record(0), 3: _record(3)}
+    base = {0: _record(0, lateral_error_rms_m=0.08), 3: _record(3, lateral_error_rms_m=0.09)}
+    text = bench.table(main, base)
+    lines = text.splitlines()
+    assert len(lines) == 4
+    assert all(line.count("|") == lines[0].count("|") for line in lines)
+    assert "thesis RMS m" in lines[0]
+    assert "0.0800" in lines[2]
+    summ = bench.summary("block", [0, 3, 4], main, base)
+    assert "no result yet for seeds [4]" in summ
+    assert "PASS" in summ
+    assert "thesis / mission = 7.08" in summ
+    # resume: records already in the file are found by their job key; a torn last line is skipped
+    args = bench.build_parser().parse_args(["--seeds", "0-2"])
+    jobs = bench.make_jobs(args)
+    f = tmp_path / "runs.jsonl"
+    import json
+
+    f.write_text(json.dumps({"job": jobs[1], "metrics": {}, "wall_s": 1.0}) + "\n" + '{"job": {"ro')
+    records = bench.load_records(f)
+    todo = [j for j in jobs if bench.job_key(j) not in records]
+    assert [j["seed"] for j in todo] == [0, 2]
