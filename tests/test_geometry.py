@@ -173,3 +173,36 @@ def test_check_positive() -> None:
     for bad in (0.0, -1.0, math.nan, math.inf, "1"):
         with pytest.raises(ConfigError):
             check_positive(bad, "x")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("tilt_deg", [-8.0, -2.0, 0.0, 3.0, 12.0])
+def test_wall_distance_is_horizontal_at_the_camera_height(tilt_deg: float) -> None:
+    """A wall through the point 0.6 m right of the camera, tilted (rolled about the row axis) by ``tilt_deg``.
+
+    Camera at (0, -0.29, 0.7) in base_link looking along -y.  The plane holds
+    q = (0, -0.89, 0.7) whatever its tilt, so the horizontal distance from
+    base_link's vertical axis at the camera's height is 0.89 m; the
+    perpendicular distance from the origin would be 0.89 cos t + 0.7 sin t,
+    off by 0.7 m x the tilt.
+    """
+    t = math.radians(tilt_deg)
+    n_away_base = np.array([0.0, -math.cos(t), math.sin(t)])  # away from the robot, tilted
+    q = np.array([0.0, -0.89, 0.7])
+    mount = Transform.from_mount(CameraMount())
+    base_to_cam = mount.inverse()
+    n_cam = base_to_cam.apply_vector(n_away_base)
+    q_cam = base_to_cam.apply(q)
+    offset = float(n_cam @ q_cam)  # n_away . p = offset on the plane; toward-normal form: -n_away . p + offset = 0
+    w = wall_from_plane(Plane(normal=-n_cam, offset_m=offset, inliers=100, points=100, rms_m=0.0), mount, 0.0)
+    assert w.distance_m == pytest.approx(0.89, abs=1e-9)
+    perpendicular = abs(float(n_away_base @ q))
+    assert perpendicular == pytest.approx(0.89 * math.cos(t) + 0.7 * math.sin(t), abs=1e-9)
+
+
+def test_wall_distance_of_a_nearly_horizontal_plane_is_the_perpendicular_one() -> None:
+    """The ground 0.7 m below the camera: no horizontal normal, the distance stays |d| from base_link's origin."""
+    mount = Transform.from_mount(CameraMount())
+    n_up_base = np.array([0.0, 0.0, 1.0])
+    n_cam = mount.inverse().apply_vector(n_up_base)  # toward the camera (it is above the ground)
+    w = wall_from_plane(Plane(normal=n_cam, offset_m=0.7, inliers=100, points=100, rms_m=0.0), mount, 0.0)
+    assert w.distance_m == pytest.approx(0.0, abs=1e-9)  # base_link's origin lies on the ground plane

@@ -100,6 +100,9 @@ def transform_plane(plane_normal: ArrayLike, plane_offset: float, a_to_b: Transf
     return n_b, float(plane_offset - n_b @ a_to_b.translation)
 
 
+_MIN_HORIZONTAL_NORMAL = math.sin(math.radians(5.0))  # below: a (nearly) horizontal plane, no horizontal distance
+
+
 def wall_from_plane(plane: Plane, camera_to_base: Transform, stamp_s: float) -> WallMeasurement:
     """Turn a plane fitted in the camera optical frame into the robot's view of the wall.
 
@@ -107,8 +110,19 @@ def wall_from_plane(plane: Plane, camera_to_base: Transform, stamp_s: float) -> 
     ``p_cam = d * n_away``, is transformed to base_link and the normal is
     rotated with the mount quaternion; ``nx`` is the normal's base_link x
     component and ``thesis_distance_m = |p_base|``.  vinerow's
-    ``distance_m`` is the perpendicular distance from base_link's origin to
-    the plane instead (the thesis value also counts the mount offset).
+    ``distance_m`` instead (the thesis value also counts the mount offset) is
+    the *horizontal* distance from base_link's vertical axis to the plane,
+    taken at the camera's height: ``|n·(q − p)| / |n_h|`` with
+    ``q = (0, 0, z_camera)``, ``p`` a plane point and ``n_h`` the horizontal
+    part of the base_link normal.  For a vertical wall this is the
+    perpendicular distance from base_link's origin.  For a fitted plane that
+    is tilted by noise it is not: a canopy is not a plane, the fit's tilt
+    wobbles by about ±1.2 deg frame to frame (simulated D435), and the
+    perpendicular distance from the origin multiplies that tilt by the
+    camera's 0.7 m height (2.7 cm RMS distance error in the simulator, 0.4 cm
+    at the camera's height, where the fit pivots: docs/perception.md).  A
+    plane within 5 deg of horizontal (no horizontal normal to speak of) keeps
+    the perpendicular distance.
     """
     n_toward = _as_vector3(plane.normal, "plane normal")
     norm = float(np.linalg.norm(n_toward))
@@ -119,10 +133,15 @@ def wall_from_plane(plane: Plane, camera_to_base: Transform, stamp_s: float) -> 
     p_base = camera_to_base.apply(p_cam)
     n_away_base = camera_to_base.apply_vector(n_away_cam)
     _, d_base = transform_plane(n_toward / norm, plane.offset_m, camera_to_base)
+    distance_m = abs(d_base)
+    n_horizontal = math.hypot(float(n_away_base[0]), float(n_away_base[1]))
+    if n_horizontal > _MIN_HORIZONTAL_NORMAL:
+        q = np.array([0.0, 0.0, float(camera_to_base.translation[2])])
+        distance_m = abs(float(n_away_base @ (q - p_base))) / n_horizontal
     heading_deg = math.degrees(math.atan2(n_away_cam[0], n_away_cam[2]))  # B.7 line 6
     return WallMeasurement(
         stamp_s=float(stamp_s),
-        distance_m=abs(d_base),
+        distance_m=distance_m,
         thesis_distance_m=float(np.linalg.norm(p_base)),
         nx=float(n_away_base[0]),
         heading_deg=heading_deg,
