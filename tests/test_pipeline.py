@@ -13,6 +13,7 @@ from vinerow.control.rows import MissionConfig, RowSide
 from vinerow.control.safety import SafetyConfig
 from vinerow.control.tracking import TrackingConfig
 from vinerow.errors import ConfigError, InputError
+from vinerow.estimation.filters import CVKalmanConfig
 from vinerow.geometry import Transform
 from vinerow.pipeline import FrameResult, PipelineConfig, RowPipeline
 from vinerow.records import Decision, Pose2D
@@ -165,6 +166,8 @@ def test_config_and_input_errors() -> None:
         PipelineConfig(controller="mission")
     with pytest.raises(ConfigError):
         PipelineConfig(min_inliers=0)
+    with pytest.raises(ConfigError, match="wall_side"):  # the filter's wall side must be the controller's
+        PipelineConfig(filter="cv", controller="tracking", cv_filter=CVKalmanConfig(wall_side="left"))
     pipe = RowPipeline()
     with pytest.raises(InputError):
         pipe.process_wall(wall(0.6, 0.0), math.nan)

@@ -84,6 +84,11 @@ class PipelineConfig:
                            ("tracking", TrackingConfig)):
             if not isinstance(getattr(self, name), kind):
                 raise ConfigError(f"PipelineConfig.{name} must be a {kind.__name__}")
+        side = (self.mission.tracking if self.controller == "mission" and self.mission is not None
+                else self.tracking).wall_side
+        if self.filter == "cv" and self.controller != "thesis" and self.cv_filter.wall_side != side:
+            raise ConfigError(f"PipelineConfig.cv_filter.wall_side is {self.cv_filter.wall_side!r} but the controller "
+                              f"follows a wall on the {side}")
 
     @property
     def safety(self) -> SafetyConfig:
@@ -248,7 +253,13 @@ class RowPipeline:
             # no filter memory across a headland: while turning or entering, the estimate is the raw plane
             # (the planes seen in a turn are row ends and posts; their history would corrupt the next row)
             self.filter.reset()
-        estimate = self.filter.update(usable, stamp_s) if self.filter is not None else None
+        if isinstance(self.filter, ConstantVelocityKalman):
+            # the odometry pose, when given, makes the robot's own motion a known input of the prediction
+            estimate: RowEstimate | None = self.filter.update(usable, stamp_s, odom=pose)
+        elif self.filter is not None:
+            estimate = self.filter.update(usable, stamp_s)
+        else:
+            estimate = None
         row_side: int | None = None
         phase = ""
         if isinstance(self.controller, Mission):

@@ -21,8 +21,10 @@ from vinerow.estimation.filters import (
     kf_predict,
     kf_update,
     make_filter,
+    motion_input,
     thesis_transition,
 )
+from vinerow.records import Pose2D
 
 # --- thesis filter -------------------------------------------------------------------------------
 
@@ -233,6 +235,9 @@ def test_non_finite_input_is_refused(factory, d: float, h: float, s: float) -> N
         lambda: CVKalmanConfig(gate_probability=1.5),
         lambda: CVKalmanConfig(distance_noise_m=0.0),
         lambda: CVKalmanConfig(reset_after_s=math.nan),
+        lambda: CVKalmanConfig(wall_side="up"),
+        lambda: CVKalmanConfig(wall_heading_accel_noise_degps2=0.0),
+        lambda: CVKalmanConfig(odometry_yaw_noise_deg=-1.0),
     ],
 )
 def test_bad_configs_are_refused(make) -> None:
@@ -293,3 +298,88 @@ def test_cv_noise_scale_never_shrinks_below_one() -> None:
     for i in range(300):
         kf.update(wall(0.6, 0.0), i / 30)  # noise-free: NIS near 0
     assert kf.noise_scale == 1.0
+
+
+# --- odometry as a known input ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("side", "sign"), [("right", 1.0), ("left", -1.0)])
+def test_motion_input_known_answers(side: str, sign: float) -> None:
+    """Drive 0.2 m at 30 deg to the wall line while turning 4 deg: theta + 4, d + s 0.2 sin 32 deg."""
+    x = np.array([0.0, 30.0, 0.0, 0.6])
+    p = np.diag([1.0, 0.25, 0.01, 1e-4])
+    x2, p2 = motion_input(x, p, 0.2, 4.0, sign, q_yaw_deg2=0.01, q_lateral_m2=1e-6)
+    assert x2[1] == pytest.approx(34.0)
+    assert x2[3] == pytest.approx(0.6 + sign * 0.2 * math.sin(math.radians(32.0)))
+    g = sign * 0.2 * math.cos(math.radians(32.0)) * math.pi / 180.0
+    assert p2[3, 3] == pytest.approx(1e-4 + g * g * 0.25 + 1e-6 * 0.2)
+    assert p2[1, 3] == pytest.approx(g * 0.25)
+    assert p2[1, 1] == pytest.approx(0.25 + 0.01 * 0.2)
+    np.testing.assert_allclose(p2, p2.T)
+    assert x[1] == 30.0  # the input is not modified
+
+
+def _turning_robot(rng: np.random.Generator, n: int = 900, rate_hz: float = 30.0):
+    """A robot at 0.5 m/s weaving (yaw +-3 deg, 6 s period) along a straight wall on its right, noisy planes."""
+    t = np.arange(n) / rate_hz
+    yaw = np.radians(3.0) * np.sin(2 * math.pi * t / 6.0)
+    x = np.zeros(n)
+    lateral = np.zeros(n)  # distance to the wall minus 0.6, driven by the yaw
+    for k in range(1, n):
+        dt = t[k] - t[k - 1]
+        x[k] = x[k - 1] + 0.5 * math.cos(yaw[k - 1]) * dt
+        lateral[k] = lateral[k - 1] + 0.5 * math.sin(yaw[k - 1]) * dt
+    d_true = 0.6 + lateral
+    h_true = np.degrees(yaw)
+    d_meas = d_true + rng.normal(0.0, 0.005, n)
+    h_meas = h_true + rng.normal(0.0, 1.0, n)
+    poses = [Pose2D(float(x[k]), float(-lateral[k]), float(yaw[k])) for k in range(n)]
+    return t, d_true, h_true, d_meas, h_meas, poses
+
+
+def test_odometry_input_removes_the_lag_of_the_robots_own_turns(rng: np.random.Generator) -> None:
+    """The heading the filter reports follows the robot's own weaving without lag when it gets the odometry."""
+    t, d_true, h_true, d_meas, h_meas, poses = _turning_robot(rng)
+    errors = {}
+    for use in (False, True):
+        kf = ConstantVelocityKalman(CVKalmanConfig(heading_noise_deg=1.0, distance_noise_m=0.005,
+                                                   use_odometry=use, adaptive_noise=False))
+        est = [kf.update(wall(float(d), float(h), float(s)), float(s), odom=pose)
+               for s, d, h, pose in zip(t, d_meas, h_meas, poses, strict=True)]
+        h = np.array([e.heading_deg for e in est])
+        d = np.array([e.distance_m for e in est])
+        settled = t > 2.0
+        errors[use] = (float(np.sqrt(np.mean((h - h_true)[settled] ** 2))),
+                       float(np.sqrt(np.mean((d - d_true)[settled] ** 2))))
+    (h_plain, d_plain), (h_odo, d_odo) = errors[False], errors[True]
+    assert h_odo < 0.7 * h_plain  # measured (seed 20261213): 0.24 deg against 0.39 deg
+    assert h_odo < 0.35  # the raw planes are 1.0 deg
+    assert d_odo < d_plain
+
+
+def test_odometry_is_ignored_when_switched_off_or_absent() -> None:
+    plain = ConstantVelocityKalman()
+    off = ConstantVelocityKalman(CVKalmanConfig(use_odometry=False))
+    for k in range(5):
+        s = k / 30.0
+        a = plain.update(wall(0.6, 1.0, s), s)
+        b = off.update(wall(0.6, 1.0, s), s, odom=Pose2D(0.1 * k, 0.0, 0.05 * k))
+        assert (a.distance_m, a.heading_deg) == pytest.approx((b.distance_m, b.heading_deg))
+
+
+def test_odometry_prediction_through_a_gap_follows_the_robot() -> None:
+    """No planes while the robot turns 10 deg on the spot: the predicted heading turns with it."""
+    kf = ConstantVelocityKalman()
+    for k in range(30):
+        kf.update(wall(0.6, 0.0, k / 30.0), k / 30.0, odom=Pose2D(0.0, 0.0, 0.0))
+    est = kf.update(None, 1.1, odom=Pose2D(0.0, 0.0, math.radians(10.0)))
+    assert not est.measured
+    assert est.heading_deg == pytest.approx(10.0, abs=0.05)
+    assert est.distance_m == pytest.approx(0.6, abs=1e-3)
+
+
+@pytest.mark.parametrize("odom", [Pose2D(math.nan, 0.0, 0.0), Pose2D(0.0, 0.0, math.inf), (0.0, 0.0, 0.0)])
+def test_bad_odometry_is_refused(odom) -> None:
+    kf = ConstantVelocityKalman()
+    with pytest.raises(EstimationError):
+        kf.update(wall(0.6, 0.0, 0.0), 0.0, odom=odom)

@@ -39,9 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from vinerow.errors import ConfigError, EstimationError
-from vinerow.records import FloatArray, RowEstimate, WallMeasurement
+from vinerow.records import FloatArray, Pose2D, RowEstimate, WallMeasurement
 
 DISTANCE_SOURCES = ("perpendicular", "thesis")
+WALL_SIDES = ("right", "left")
 
 # Thesis state order, used by both filters: [theta_dot, theta, d_dot, d].
 I_HEADING_RATE, I_HEADING, I_DISTANCE_RATE, I_DISTANCE = 0, 1, 2, 3
@@ -132,6 +133,36 @@ def cv_process_noise(dt_s: float, q_heading: float, q_distance: float) -> FloatA
     q[0:2, 0:2] = q_heading * a
     q[2:4, 2:4] = q_distance * a
     return q
+
+
+def motion_input(
+    x: FloatArray, p: FloatArray, ds_m: float, dyaw_deg: float, side_sign: float, q_yaw_deg2: float,
+    q_lateral_m2: float
+) -> tuple[FloatArray, FloatArray]:
+    """The robot's own motion between two frames (odometry) as a known input to the prediction.
+
+    With ``ds`` the distance driven and ``Δyaw`` the robot's rotation, the
+    yaw relative to the wall and the distance move by (a straight wall
+    locally; its bending is the rate states' business)::
+
+        θ⁺ = θ + Δyaw
+        d⁺ = d + s · ds · sin(θ + Δyaw / 2)          s = +1 wall on the right, -1 on the left
+        P⁺ = G P Gᵀ + diag(0, q_yaw ds, 0, q_lat ds),  G = ∂f/∂x = I + s · ds · cos(θ_mid) · (π/180) e_d e_θᵀ
+
+    (an extended-Kalman prediction; ``θ`` in degrees, ``d`` in metres, thesis
+    state order).  ``q_yaw`` and ``q_lat`` are the odometry's random-walk
+    noise per metre driven.
+    """
+    x = x.copy()
+    psi_mid = math.radians(float(x[I_HEADING]) + 0.5 * dyaw_deg)
+    g = np.eye(4)
+    g[I_DISTANCE, I_HEADING] = side_sign * ds_m * math.cos(psi_mid) * math.pi / 180.0
+    x[I_HEADING] += dyaw_deg
+    x[I_DISTANCE] += side_sign * ds_m * math.sin(psi_mid)
+    p = g @ p @ g.T
+    p[I_HEADING, I_HEADING] += q_yaw_deg2 * ds_m
+    p[I_DISTANCE, I_DISTANCE] += q_lateral_m2 * ds_m
+    return x, p
 
 
 def measurement_vector(wall: WallMeasurement, distance_source: str = "perpendicular") -> FloatArray:
@@ -260,6 +291,14 @@ class CVKalmanConfig:
 
     heading_accel_noise_degps2: float = 2.0  # sigma_a of the heading (deg/s² per √Hz)
     distance_accel_noise_mps2: float = 0.05  # sigma_a of the distance (m/s² per √Hz)
+    # with odometry (update(..., odom=pose)) the robot's own motion is a known input and the process noise is
+    # only the wall's: its bending as the robot drives along it (the face's offset varies on >= 4 m wavelengths)
+    wall_heading_accel_noise_degps2: float = 0.4  # sigma_a of the wall's direction, seen at the driving speed
+    wall_distance_accel_noise_mps2: float = 0.01  # sigma_a of the wall's lateral position
+    odometry_yaw_noise_deg: float = 0.05  # odometry yaw error per step of one metre, random walk (per √m)
+    odometry_distance_noise_m: float = 0.002  # lateral error from odometry per √m driven
+    wall_side: str = "right"  # which side the followed wall is on: the sign of ds · sin(psi) on the distance
+    use_odometry: bool = True  # False: ignore the odom argument of update (the robot's motion is process noise)
     heading_noise_deg: float = 1.3  # measurement sigma of the plane's heading (simulated D435 at 0.3 m: 1.28 deg)
     distance_noise_m: float = 0.03  # measurement sigma of the plane's distance (simulated canopy: 2.6 cm)
     initial_heading_rate_sigma_degps: float = 10.0  # prior on the rates at (re)initialisation
@@ -277,6 +316,10 @@ class CVKalmanConfig:
         for name in (
             "heading_accel_noise_degps2",
             "distance_accel_noise_mps2",
+            "wall_heading_accel_noise_degps2",
+            "wall_distance_accel_noise_mps2",
+            "odometry_yaw_noise_deg",
+            "odometry_distance_noise_m",
             "heading_noise_deg",
             "distance_noise_m",
             "initial_heading_rate_sigma_degps",
@@ -290,6 +333,8 @@ class CVKalmanConfig:
         chi2_threshold_2dof(self.gate_probability)
         if self.distance_source not in DISTANCE_SOURCES:
             raise ConfigError(f"distance_source must be one of {DISTANCE_SOURCES}, got {self.distance_source!r}")
+        if self.wall_side not in WALL_SIDES:
+            raise ConfigError(f"CVKalmanConfig.wall_side must be one of {WALL_SIDES}, got {self.wall_side!r}")
         if not 0.0 < self.noise_adapt_rate < 1.0:
             raise ConfigError(f"CVKalmanConfig.noise_adapt_rate must be in (0, 1), got {self.noise_adapt_rate!r}")
         if self.max_noise_scale < 1.0:
@@ -302,6 +347,11 @@ class ConstantVelocityKalman:
     * The first measurement (and the first after ``reset_after_s`` without
       an accepted one) initialises the state at the measurement, rates 0.
     * ``update(None, t)`` predicts to ``t`` (``measured=False``).
+    * ``update(wall, t, odom=pose)``: with the odometry pose of base_link the
+      robot's own rotation and motion since the last call are a known input
+      (:func:`motion_input`); the rates are then the wall's own (its bending
+      as the robot drives along), with the much smaller ``wall_*`` process
+      noise.  Without odometry the rates include the robot's steering.
     * A measurement whose normalised innovation ``νᵀ S⁻¹ ν`` exceeds the
       2-dof chi-square quantile of ``gate_probability`` is rejected: the
       estimate is the prediction (``measured=False``) and
@@ -344,6 +394,7 @@ class ConstantVelocityKalman:
         self.last_rejected = False
         self.last_nis = 0.0
         self.noise_scale = 1.0
+        self._odom: Pose2D | None = None
 
     def _initialise(self, y: FloatArray) -> None:
         c = self.config
@@ -359,19 +410,46 @@ class ConstantVelocityKalman:
         )
         self._initialized = True
 
-    def _predict(self, dt: float) -> tuple[FloatArray, FloatArray]:
+    def _predict(self, dt: float, motion: tuple[float, float] | None) -> tuple[FloatArray, FloatArray]:
         c = self.config
         x, p = self.x, self.p
-        q_h, q_d = c.heading_accel_noise_degps2**2, c.distance_accel_noise_mps2**2
-        steps = max(1, math.ceil(dt / c.max_predict_s))
-        h = dt / steps
-        for _ in range(steps):
-            x, p = kf_predict(x, p, cv_transition(h), cv_process_noise(h, q_h, q_d))
+        if motion is None:
+            q_h, q_d = c.heading_accel_noise_degps2**2, c.distance_accel_noise_mps2**2
+        else:
+            q_h, q_d = c.wall_heading_accel_noise_degps2**2, c.wall_distance_accel_noise_mps2**2
+        if dt > 0:
+            steps = max(1, math.ceil(dt / c.max_predict_s))
+            h = dt / steps
+            for _ in range(steps):
+                x, p = kf_predict(x, p, cv_transition(h), cv_process_noise(h, q_h, q_d))
+        if motion is not None:
+            side = 1.0 if c.wall_side == "right" else -1.0
+            x, p = motion_input(x, p, motion[0], motion[1], side, c.odometry_yaw_noise_deg**2,
+                                c.odometry_distance_noise_m**2)
         return x, p
 
-    def update(self, measurement: WallMeasurement | None, stamp_s: float) -> RowEstimate:
+    def _motion(self, odom: Pose2D | None) -> tuple[float, float] | None:
+        """(ds_m, dyaw_deg) since the last pose, or None (no odometry now or before)."""
+        if odom is None or not self.config.use_odometry:
+            self._odom = None
+            return None
+        if not isinstance(odom, Pose2D):
+            raise EstimationError(f"odom must be a Pose2D or None, got {type(odom).__name__}")
+        values = (odom.x_m, odom.y_m, odom.yaw_rad)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            raise EstimationError(f"odometry pose is not finite: {odom!r}")
+        prev, self._odom = self._odom, odom
+        if prev is None:
+            return None
+        ds = math.hypot(odom.x_m - prev.x_m, odom.y_m - prev.y_m)
+        return ds, math.degrees(math.remainder(odom.yaw_rad - prev.yaw_rad, math.tau))
+
+    def update(self, measurement: WallMeasurement | None, stamp_s: float,
+               odom: Pose2D | None = None) -> RowEstimate:
+        """One frame: ``measurement`` (None: no plane), its stamp, and optionally the odometry pose then."""
         stamp = _check_stamp(stamp_s, self._last_s)
         y = None if measurement is None else measurement_vector(measurement, self.config.distance_source)
+        motion = self._motion(odom)
         self.last_rejected = False
         self.last_nis = 0.0
         if not self._initialized:
@@ -382,7 +460,7 @@ class ConstantVelocityKalman:
             self._last_accepted_s = stamp
             return _estimate(stamp, self.x, self.p, measured=True)
         dt = stamp - (self._last_s if self._last_s is not None else stamp)
-        x, p = self._predict(dt) if dt > 0 else (self.x, self.p)
+        x, p = self._predict(dt, motion) if dt > 0 or motion is not None else (self.x, self.p)
         self._last_s = stamp
         stale = self._last_accepted_s is None or stamp - self._last_accepted_s > self.config.reset_after_s
         if y is not None and stale:
