@@ -291,7 +291,15 @@ STOP_KINDS = ("lost_row", "side_not_found", "too_close", "obstacle", "other_stop
 
 
 def stop_kind(reason: str) -> str:
-    """Classify a controller's stop reason (the texts of control.safety, control.tracking, control.rows)."""
+    """Classify a controller's stop reason (the texts of control.safety, control.tracking, control.rows).
+
+    ``lost_row``: the blind limits of ``control.safety.Watchdog`` ("lost
+    row: ...") and its "no measurement yet"; ``side_not_found``: the
+    mission's "row side N not found after X m" (and the ``stopped`` phase
+    after it); ``too_close``: a wall (raw or filtered) closer than the safety
+    limit; ``obstacle``: the forward sensor's "wall in front" or its NaN
+    range; ``other_stop``: anything else.
+    """
     r = reason.lower()
     if "lost row" in r or "no measurement yet" in r:
         return "lost_row"
