@@ -50,6 +50,9 @@ def test_follows_the_face_to_the_row_end(short_world: World) -> None:
                 "mode_changes", "collisions", "distance_m"):
         assert key in m
     assert set(res.extra["timing_ms_per_frame"]) == {"render", "pipeline", "vehicle"}
+    # the pipeline drove on the wheel odometry of the simulated encoders, which drifts a little on firm soil
+    assert m["odometry"] == "encoders"
+    assert 0.0 < m["odometry_max_error_m"] < 0.02
 
 
 def test_same_seed_same_run_and_the_wall_clock_does_not_matter(short_world: World) -> None:
@@ -147,3 +150,11 @@ def test_block_mission_reports_row_sides() -> None:
     assert abs(first["row_end_error_m"]) < 1.0
     assert m["collisions"] == 0
     assert set(res.extra["phase"]) >= {"follow", "turn"}
+
+
+def test_bad_odometry_source_is_refused() -> None:
+    from vinerow.errors import SimulationError
+    from vinerow.sim.loop import LoopConfig
+
+    with pytest.raises(SimulationError, match="odometry"):
+        LoopConfig(odometry="gps")

@@ -27,6 +27,7 @@ import numpy as np
 
 from vinerow.config import CameraMount, RobotGeometry
 from vinerow.errors import SimulationError
+from vinerow.estimation.odometry import OdometryConfig, WheelOdometry
 from vinerow.records import DriveCommand, FloatArray, Pose2D, VelocityCommand
 from vinerow.sim.camera import CameraConfig, CropHint, DepthCamera
 from vinerow.sim.metrics import (
@@ -44,6 +45,9 @@ from vinerow.sim.world import World
 ProgressCallback = Callable[[float, float], None]
 
 
+ODOMETRY_SOURCES = ("encoders", "truth")
+
+
 @dataclass(frozen=True)
 class LoopConfig:
     """Closed-loop settings (simulator choices; the rates are the thesis's)."""
@@ -58,8 +62,13 @@ class LoopConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     mount: CameraMount = field(default_factory=CameraMount)
     geometry: RobotGeometry = field(default_factory=RobotGeometry)
+    # what the pipeline gets as its pose: "encoders" (wheel odometry from the simulated encoder counters, started
+    # at the true start pose: it drifts with slip as on the robot) or "truth" (the simulator's pose, perfect)
+    odometry: str = "encoders"
 
     def __post_init__(self) -> None:
+        if self.odometry not in ODOMETRY_SOURCES:
+            raise SimulationError(f"LoopConfig.odometry must be one of {ODOMETRY_SOURCES}, got {self.odometry!r}")
         for name in ("physics_hz", "max_time_s", "stopped_timeout_s", "chassis_length_m", "chassis_width_m"):
             v = getattr(self, name)
             if v is None and name.startswith("chassis"):
@@ -240,6 +249,9 @@ def run_closed_loop(
     timings = {"render_s": 0.0, "pipeline_s": 0.0, "vehicle_s": 0.0, "frames": 0}
     foot_l, foot_w = config.footprint_m
     n = 0
+    odometry = (WheelOdometry(OdometryConfig(geometry=config.geometry), start=state.pose)
+                if config.odometry == "encoders" and hasattr(robot, "encoder_reading") else None)
+    odo_error_m = 0.0
     for n in range(n_max + 1):
         t = n * dt
         pose = state.pose
@@ -248,7 +260,13 @@ def run_closed_loop(
             t0 = clock()
             camera.render(world, pose, rng, full=config.full_frames, out=cloud)
             t1 = clock()
-            frame = pipeline.process_cloud(cloud, t, pose)  # pose: ground truth as perfect odometry
+            if odometry is not None:
+                odometry.update(robot.encoder_reading())
+                odo_pose = odometry.pose
+                odo_error_m = max(odo_error_m, math.hypot(odo_pose.x_m - pose.x_m, odo_pose.y_m - pose.y_m))
+            else:
+                odo_pose = pose  # ground truth as perfect odometry
+            frame = pipeline.process_cloud(cloud, t, odo_pose)
             t2 = clock()
             timings["render_s"] += t1 - t0
             timings["pipeline_s"] += t2 - t1
@@ -324,6 +342,8 @@ def run_closed_loop(
     if progress is not None:
         progress(config.max_time_s, config.max_time_s)
     result = _result(world, rec, collisions, end_reason, sim_time, wall_time, forward)
+    result.metrics["odometry"] = config.odometry if odometry is not None else "truth"
+    result.metrics["odometry_max_error_m"] = round(odo_error_m, 4)  # largest position drift seen at a frame
     result.extra["row_side"] = rec.row_side
     result.extra["phase"] = rec.phase
     frames = max(int(timings["frames"]), 1)
