@@ -276,10 +276,11 @@ def test_cv_never_outputs_nan_and_covariance_stays_symmetric_psd(steps) -> None:
 
 
 def test_cv_adapts_to_noise_larger_than_configured(rng: np.random.Generator) -> None:
-    kf = ConstantVelocityKalman()  # configured for 3 cm and 1.3 deg
+    kf = ConstantVelocityKalman()  # configured for 0.4 cm and 1.3 deg; the data are 5 x noisier
+    sd, sh = 5 * kf.config.distance_noise_m, 5 * kf.config.heading_noise_deg
     rejected = 0
     for i in range(600):
-        est = kf.update(wall(0.6 + rng.normal(0, 0.15), rng.normal(0, 6.5)), i / 30)
+        est = kf.update(wall(0.6 + rng.normal(0, sd), rng.normal(0, sh)), i / 30)
         rejected += kf.last_rejected
     assert kf.noise_scale > 10.0  # true variance is 25 x the configured one
     assert rejected < 30
@@ -287,7 +288,7 @@ def test_cv_adapts_to_noise_larger_than_configured(rng: np.random.Generator) -> 
     fixed = ConstantVelocityKalman(CVKalmanConfig(adaptive_noise=False))
     rejected_fixed = 0
     for i in range(600):
-        fixed.update(wall(0.6 + rng.normal(0, 0.15), rng.normal(0, 6.5)), i / 30)
+        fixed.update(wall(0.6 + rng.normal(0, sd), rng.normal(0, sh)), i / 30)
         rejected_fixed += fixed.last_rejected
     assert rejected_fixed > 3 * rejected
     assert fixed.noise_scale == 1.0

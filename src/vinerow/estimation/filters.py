@@ -294,13 +294,15 @@ class CVKalmanConfig:
     # with odometry (update(..., odom=pose)) the robot's own motion is a known input and the process noise is
     # only the wall's: its bending as the robot drives along it (the face's offset varies on >= 4 m wavelengths)
     wall_heading_accel_noise_degps2: float = 0.4  # sigma_a of the wall's direction, seen at the driving speed
-    wall_distance_accel_noise_mps2: float = 0.01  # sigma_a of the wall's lateral position
+    wall_distance_accel_noise_mps2: float = 0.003  # sigma_a of the wall's lateral position
     odometry_yaw_noise_deg: float = 0.05  # odometry yaw error per step of one metre, random walk (per √m)
     odometry_distance_noise_m: float = 0.002  # lateral error from odometry per √m driven
     wall_side: str = "right"  # which side the followed wall is on: the sign of ds · sin(psi) on the distance
     use_odometry: bool = True  # False: ignore the odom argument of update (the robot's motion is process noise)
     heading_noise_deg: float = 1.3  # measurement sigma of the plane's heading (simulated D435 at 0.3 m: 1.28 deg)
-    distance_noise_m: float = 0.03  # measurement sigma of the plane's distance (simulated canopy: 2.6 cm)
+    # measurement sigma of the plane's distance: simulated canopy, at the camera's height (geometry.wall_from_plane)
+    # 0.36-0.41 cm; it was 2.6 cm as the perpendicular distance from base_link's origin (the fit's tilt x 0.7 m)
+    distance_noise_m: float = 0.004
     initial_heading_rate_sigma_degps: float = 10.0  # prior on the rates at (re)initialisation
     initial_distance_rate_sigma_mps: float = 0.3
     gate_probability: float = 0.9999  # chi-square gate, 2 dof: reject innovations beyond this quantile
