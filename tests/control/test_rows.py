@@ -20,6 +20,7 @@ from vinerow.control.rows import (
     TurnConfig,
     dubins_path,
 )
+from vinerow.control.tracking import TrackingConfig
 from vinerow.errors import ConfigError, InputError
 from vinerow.estimation.filters import ConstantVelocityKalman
 from vinerow.records import Decision, Pose2D
@@ -114,41 +115,47 @@ FACE_A = 0.0  # north face of row 0 (wall on the right driving +x)
 FACE_B = 2.05  # south face of row 1 (wall on the right driving -x)
 
 
-def _measure(x: float, y: float, yaw: float, gaps: list[tuple[float, float]]) -> tuple[float, float] | None:
-    """A camera looking right at the x of base_link: distance and heading to the face on the right."""
+def _measure(x: float, y: float, yaw: float, gaps: list[tuple[float, float]], shift_after_m: float = 0.0,
+             shift_at_m: float = ROW_LEN, blind_below_m: float = 0.2) -> tuple[float, float] | None:
+    """A camera looking right at the x of base_link: distance and heading to the face on the right.
+
+    Face A moves ``shift_after_m`` towards the robot from ``shift_at_m`` on; closer than ``blind_below_m`` the
+    camera sees nothing (the D435's minimum range from a camera mounted beside base_link).
+    """
     if not 0.0 <= x <= ROW_LEN or any(a <= x < b for a, b in gaps):
         return None
     c = math.cos(yaw)
     if c > 0.77:  # driving +x: face A on the right
-        d, rel = y - FACE_A, yaw
+        d, rel = y - FACE_A - (shift_after_m if x >= shift_at_m else 0.0), yaw
     elif c < -0.77:
         d, rel = FACE_B - y, (yaw - math.pi + math.pi) % (2 * math.pi) - math.pi
     else:
         return None
-    if not 0.2 < d < 1.5:
+    if not blind_below_m < d < 1.5:
         return None
     return d, math.degrees(rel)
 
 
-def run_mission(gaps: list[tuple[float, float]], rng: np.random.Generator, duration_s: float = 200.0):
+def run_mission(gaps: list[tuple[float, float]], rng: np.random.Generator, duration_s: float = 200.0,
+                config: MissionConfig | None = None, **camera: float):
     sides = (
         RowSide((0.0, FACE_A), (ROW_LEN, FACE_A), name="row0 north"),
         RowSide((ROW_LEN, FACE_B), (0.0, FACE_B), name="row1 south"),
     )
-    mission = Mission(MissionConfig(sides=sides))
+    mission = Mission(config or MissionConfig(sides=sides))
     kf = ConstantVelocityKalman()
     x, y, yaw, v, dt = -1.0, 0.6, 0.0, 0.0, 1 / 30
     log = []
     for k in range(int(duration_s / dt)):
         t = k * dt
-        m = _measure(x, y, yaw, gaps)
+        m = _measure(x, y, yaw, gaps, **camera)
         w = None if m is None else wall(m[0] + rng.normal(0, 0.004), m[1] + rng.normal(0, 0.3), t)
         est = kf.update(w, t)
         out = mission.step(est, w, Pose2D(x, y, yaw), t)
         if out.reset_filter:
             kf.reset()
         log.append((t, x, y, yaw, out.phase, out.row_side, out.decision))
-        if out.phase == "done":
+        if out.phase == "done" or (out.decision is Decision.STOP and out.phase == "follow"):
             break
         v += max(-0.05 / 3, min(0.05 / 3, out.command.vx_mps - v))
         kappa = out.command.wz_radps / out.command.vx_mps if out.command.vx_mps > 0 else 0.0
@@ -243,3 +250,51 @@ def test_mission_stops_for_an_obstacle_ahead() -> None:
     out = m.step(None, wall(0.6, 0.0), Pose2D(0.0, 0.6, 0.0), 0.0, obstacle_ahead_m=0.3)
     assert out.decision is Decision.STOP
     assert "in front" in out.reason
+
+
+# --- a face too close to see beyond a gap (block_gaps seed 4) -------------------------------------
+
+# beyond a 3 m gap the face is 0.2 m closer; the camera sees nothing closer than 0.46 m (0.29 m mount offset +
+# the D435's 0.175 m minimum range), so the robot, dead-reckoning at 0.6 m, arrives blind at 0.4 m
+BLIND_FACE = {"shift_after_m": 0.2, "shift_at_m": 9.0, "blind_below_m": 0.46}
+
+
+def _sides() -> tuple[RowSide, ...]:
+    return (RowSide((0.0, FACE_A), (ROW_LEN, FACE_A), name="row0 north"),
+            RowSide((ROW_LEN, FACE_B), (0.0, FACE_B), name="row1 south"))
+
+
+def test_a_face_too_close_to_see_beyond_a_gap_is_not_a_row_end(rng: np.random.Generator) -> None:
+    """The mechanism of the false row end of block_gaps seed 4, and the fix: search outward, map guard."""
+    old = MissionConfig(sides=_sides(), tracking=TrackingConfig(search_after_m=None),
+                        row_end=RowEndConfig(max_early_end_m=None))
+    mission, _ = run_mission([(6.0, 9.0)], rng, config=old, **BLIND_FACE)
+    assert mission.row_ends
+    assert mission.row_ends[0].progress_m < 7.0  # before the fix: the gap taken for the end
+    # the map guard alone: no false end (no turn through the canopy), the controller stops at its blind limit
+    guard = MissionConfig(sides=_sides(), tracking=TrackingConfig(search_after_m=None))
+    mission, log = run_mission([(6.0, 9.0)], rng, config=guard, **BLIND_FACE)
+    assert not mission.row_ends
+    assert log[-1][6] is Decision.STOP
+    assert log[-1][4] == "follow"
+    assert "lost row" in mission.step(None, None, Pose2D(log[-1][1], log[-1][2], log[-1][3]), 1e4).reason
+    # the defaults: blind longer than a gap, the robot moves away from the face, sees it again and goes on
+    mission, log = run_mission([(6.0, 9.0)], rng, **BLIND_FACE)
+    assert log[-1][4] == "done"
+    assert [e.row_side for e in mission.row_ends] == [0, 1]
+    assert mission.row_ends[0].progress_m == pytest.approx(ROW_LEN, abs=0.25)
+    side0 = np.array([r[2] - BLIND_FACE["shift_after_m"] for r in log
+                      if r[4] == "follow" and r[5] == 0 and 12.0 < r[1] < ROW_LEN])
+    assert np.max(np.abs(side0 - 0.6)) < 0.05  # back on the line 3 m after the gap
+
+
+def test_row_end_map_guard() -> None:
+    det = RowEndDetector()
+    det.update(Pose2D(0.0, 0, 0), True)
+    assert not any(det.update(Pose2D(0.1 * k, 0, 0), False, remaining_m=14.0) for k in range(1, 100))
+    assert det.update(Pose2D(10.0, 0, 0), False, remaining_m=2.0)  # near the mapped end: the 4 m threshold
+    off = RowEndDetector(RowEndConfig(max_early_end_m=None))
+    off.update(Pose2D(0.0, 0, 0), True)
+    assert off.update(Pose2D(4.1, 0, 0), False, remaining_m=14.0)
+    with pytest.raises(ConfigError):
+        RowEndConfig(max_early_end_m=-1.0)

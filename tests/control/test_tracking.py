@@ -28,12 +28,15 @@ def closed_loop(
     gap: tuple[float, float] | None = None,
     config: TrackingConfig | None = None,
     gap_plane_m: float | None = None,
+    shift_after_gap_m: float = 0.0,
 ):
     """Bicycle model about the rear axle, wall face along y = 0 on the right.
 
     Vehicle layer as the brief describes it: commands sampled at 10 Hz and
     applied one tick later (0.1 s delay), speed ramp 0.05 m/s per tick,
-    steering angle rate-limited to 60 deg/s; camera at 30 Hz.
+    steering angle rate-limited to 60 deg/s; camera at 30 Hz.  Beyond the gap
+    the face is ``shift_after_gap_m`` farther away (the log's y stays the
+    distance to the face before the gap).
     """
     cfg = config or TrackingConfig(speed_mps=speed)
     ctl, kf = TrackingController(cfg), ConstantVelocityKalman()
@@ -46,7 +49,8 @@ def closed_loop(
         t = i * dt
         if i % 10 == 0:  # camera frame, 30 Hz
             seen = gap is None or not (gap[0] <= x <= gap[1])
-            m = wall(y + rng.normal(0, sigma_d), math.degrees(yaw) + rng.normal(0, sigma_h), t) if seen else None
+            d = y + (shift_after_gap_m if gap is not None and x > gap[1] else 0.0)
+            m = wall(d + rng.normal(0, sigma_d), math.degrees(yaw) + rng.normal(0, sigma_h), t) if seen else None
             if not seen and gap_plane_m is not None and x > gap[0] + 0.4:  # something else seen through the gap
                 m = wall(gap_plane_m + rng.normal(0, 0.01), 8.0 + rng.normal(0, 3.0), t)
             est = kf.update(m, t)
@@ -282,3 +286,65 @@ def test_after_a_gap_a_closer_parallel_face_is_taken_at_once() -> None:
     assert _blind_then(TrackingController(TrackingConfig()), [(0.48, -3.0)]) == [True]
     # a closer plane across the row (an end face) is not
     assert _blind_then(TrackingController(TrackingConfig()), [(0.48, -30.0)]) == [False]
+
+
+# --- after a gap: recovery gains, search outward --------------------------------------------------
+
+
+def _settle_distance(log, gap_end: float, shift: float, band: float = 0.03) -> tuple[float, float]:
+    """Distance after the gap until the robot stays within ``band`` of the new line, and the overshoot beyond it."""
+    after = [(r[1], r[2] + shift - 0.6) for r in log if r[1] > gap_end]
+    last_out = max((x for x, e in after if abs(e) > band), default=gap_end)
+    overshoot = max(0.0, -min(e for _, e in after) if shift > 0 else max(e for _, e in after))
+    return last_out - gap_end, overshoot
+
+
+def test_after_a_gap_the_recovery_gains_bring_the_robot_back_faster() -> None:
+    """Beyond a 2 m gap the face is 0.15 m farther: raised gains halve the distance back onto the line."""
+    shift = 0.15
+    runs = {}
+    for g in (1.0, 2.0):
+        log = closed_loop(0.5, np.random.default_rng(5), duration_s=40.0, y0=0.6, yaw0_deg=0.0, gap=(6.0, 8.0),
+                          config=TrackingConfig(recover_gain=g), shift_after_gap_m=shift)
+        runs[g] = _settle_distance(log, 8.0, shift)
+    (slow, _), (fast, overshoot) = runs[1.0], runs[2.0]
+    assert fast < 0.65 * slow
+    assert overshoot < 0.02
+
+
+def test_recovery_gain_ramps_with_the_offset_and_ends() -> None:
+    ctl = TrackingController(TrackingConfig())
+    assert ctl.recovery_gain(0.2) == 1.0  # no gap yet
+    assert _blind_then(ctl, [(0.45, 0.0)]) == [True]  # a closer parallel face after a gap: taken at once
+    c = ctl.config
+    assert ctl.recovery_gain(0.0) == 1.0
+    assert ctl.recovery_gain(0.5 * sum(c.recover_band_m)) == pytest.approx(0.5 * (1 + c.recover_gain))
+    assert ctl.recovery_gain(-0.2) == c.recover_gain
+    ctl.step(None, wall(0.6, 0.0, 10.0), 10.0)  # on the line: the recovery ends
+    assert ctl.recovery_gain(0.2) == 1.0
+
+
+def test_blind_longer_than_a_gap_searches_away_from_the_face() -> None:
+    for side, sign in (("right", 1.0), ("left", -1.0)):
+        cfg = TrackingConfig(wall_side=side, safety=SafetyConfig(max_blind_distance_m=6.0))
+        ctl = TrackingController(cfg)
+        ctl.step(None, wall(0.6, 0.0, 0.0), 0.0, odom=Pose2D(0.0, 0.0, 0.0))
+        t, outs = 0.0, []
+        while ctl._watch.blind_distance_m < cfg.search_after_m + 0.5:  # commanded distance, 0.25 m/s
+            t += 1 / 30
+            blind = ctl._watch.blind_distance_m
+            outs.append(ctl.step(None, None, t, odom=Pose2D(0.25 * t, 0.0, 0.0)))
+            if blind + 0.25 / 30 < cfg.search_after_m:
+                assert "searching" not in outs[-1].reason  # a gap: straight on
+        assert ctl.search_m == pytest.approx(cfg.search_rate * 0.5, abs=0.01)
+        assert "searching" in outs[-1].reason
+        assert sign * outs[-1].command.wz_radps > 0  # turning away from the face
+        ctl.step(None, wall(0.6, 0.0, t + 0.1), t + 0.1, odom=Pose2D(0.25 * t, 0.0, 0.0))
+        assert ctl.search_m == 0.0
+
+
+def test_recovery_and_search_config_checks() -> None:
+    for bad in ({"recover_gain": 0.5}, {"recover_band_m": (0.06, 0.02)}, {"recover_band_m": (0.0, math.inf)},
+                {"search_after_m": 0.0}, {"search_rate": -1.0}, {"recover_max_m": math.nan}):
+        with pytest.raises(ConfigError):
+            TrackingConfig(**bad)  # type: ignore[arg-type]

@@ -354,6 +354,11 @@ class RowEndConfig:
     # map-aided early end: the canopy gone for min_blind_m within expected_end_tolerance_m of the side's known end
     expected_end_tolerance_m: float | None = 1.0  # None: camera and distance only
     min_blind_m: float = 1.0
+    # map guard: the face lost while the side's known end is more than this far ahead is never the row end (a
+    # turn from there would drive through the canopy); the tracking controller searches for the face and, failing
+    # that, stops at its blind limit ("lost row").  block_gaps seed 4 once took a robot blinded by the face's
+    # closeness 22 m before the end for the end (docs/control.md, "Gaps").  None: no guard
+    max_early_end_m: float | None = 3.0
     face_heading_deg: float = 15.0  # a raw plane counts as "the face seen" within this angle ...
     face_distance_m: float = 0.25  # ... and this far from the set distance
 
@@ -365,6 +370,9 @@ class RowEndConfig:
             raise ConfigError(f"RowEndConfig.expected_end_tolerance_m must be >= 0 or None, got {tol!r}")
         if not (math.isfinite(self.margin_m) and self.margin_m >= 0):
             raise ConfigError(f"RowEndConfig.margin_m must be >= 0, got {self.margin_m!r}")
+        early = self.max_early_end_m
+        if early is not None and not (isinstance(early, (int, float)) and math.isfinite(early) and early >= 0):
+            raise ConfigError(f"RowEndConfig.max_early_end_m must be >= 0 or None, got {early!r}")
         if not math.isfinite(self.end_offset_m):
             raise ConfigError("RowEndConfig.end_offset_m must be finite")
 
@@ -376,7 +384,8 @@ class RowEndConfig:
 class RowEndDetector:
     """Distance travelled (odometry) since the last plane; ``update`` says when the row has ended.
 
-    Always: ``blind > max_gap_m + margin_m``.  With ``expected_end_tolerance_m``
+    Always: ``blind > max_gap_m + margin_m``, unless the map (``remaining_m``)
+    says the end is more than ``max_early_end_m`` ahead.  With ``expected_end_tolerance_m``
     and a ``remaining_m`` (distance from the last plane to the side's known
     end, from the mission's map), also ``blind > min_blind_m`` when the last
     plane was seen within the tolerance of the end: the robot then turns
@@ -404,6 +413,8 @@ class RowEndDetector:
             return False
         if self.last_seen is None:
             return False
+        if c.max_early_end_m is not None and remaining_m is not None and remaining_m > c.max_early_end_m:
+            return False  # the map says the end is still far ahead: a gap, or the camera cannot see the face
         if self.blind_m > c.threshold_m:
             return True
         tol = c.expected_end_tolerance_m

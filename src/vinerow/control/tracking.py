@@ -93,6 +93,22 @@ class TrackingConfig:
     # this much travel; dead reckoning into a gap starts from it instead of the last, local heading (the face
     # bends near a gap edge: 3 deg off at the last full plane in the gaps scenario, 17 cm after 3 m); 0: off
     heading_memory_m: float = 1.5
+    # recovery after a gap: the face beyond a gap is often 0.1-0.2 m off the dead-reckoned line (the canopy's offset
+    # varies on wavelengths >= 4 m); once a measurement is taken after more than recover_after_m blind, both gains
+    # are multiplied by up to recover_gain (same damping, recover_gain times the spatial bandwidth) while |e| is above
+    # recover_band_m, ramping back to 1 at recover_band_m (no jump); the recovery ends there or after recover_max_m
+    recover_after_m: float = 0.5
+    recover_gain: float = 2.0  # 1: off
+    recover_band_m: tuple[float, float] = (0.02, 0.06)  # |e| where the gain factor is 1 ... recover_gain
+    recover_max_m: float = 3.0
+    # search outward after a blind stretch longer than a gap: the camera (0.29 m right of base_link, D435 minimum
+    # range 0.175 m) sees almost nothing of a face closer than about 0.46 m, so a robot that dead-reckoned too close
+    # to the face beyond a gap is blind there, not in a gap; beyond search_after_m blind (a 3 m gap plus about 0.4 m
+    # of partial planes at its edges) the dead-reckoned line moves away from the face by search_rate per metre, up to
+    # search_max_m; None: off
+    search_after_m: float | None = 3.4
+    search_rate: float = 0.3
+    search_max_m: float = 0.3
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
@@ -103,10 +119,21 @@ class TrackingConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"TrackingConfig.{name} must be a positive finite number, got {v!r}")
-        for name in ("k_i_per_m2", "latency_s", "reacquire_growth", "heading_memory_m"):
+        for name in ("k_i_per_m2", "latency_s", "reacquire_growth", "heading_memory_m", "recover_after_m",
+                     "recover_max_m", "search_rate", "search_max_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"TrackingConfig.{name} must be a finite number >= 0, got {v!r}")
+        if not (isinstance(self.recover_gain, (int, float)) and math.isfinite(self.recover_gain)
+                and self.recover_gain >= 1):
+            raise ConfigError(f"TrackingConfig.recover_gain must be a finite number >= 1, got {self.recover_gain!r}")
+        band = self.recover_band_m
+        if not (isinstance(band, tuple) and len(band) == 2 and all(isinstance(v, (int, float)) for v in band)
+                and math.isfinite(band[0]) and math.isfinite(band[1]) and 0 <= band[0] < band[1]):
+            raise ConfigError(f"TrackingConfig.recover_band_m must be (low, high) with 0 <= low < high, got {band!r}")
+        if self.search_after_m is not None and not (isinstance(self.search_after_m, (int, float))
+                                                    and math.isfinite(self.search_after_m) and self.search_after_m > 0):
+            raise ConfigError(f"TrackingConfig.search_after_m must be positive or None, got {self.search_after_m!r}")
         if self.slow_sigma_m is not None and not (math.isfinite(self.slow_sigma_m) and self.slow_sigma_m > 0):
             raise ConfigError(f"TrackingConfig.slow_sigma_m must be positive or None, got {self.slow_sigma_m!r}")
         if not 0 < self.steering_angle_deg < 90:
@@ -156,6 +183,8 @@ class TrackingController:
         self._odom: Pose2D | None = None
         self._anchor: tuple[float, float] | None = None  # first agreeing plane of a re-acquisition (e, psi)
         self._blind_at_reacquire_m = 0.0  # blind distance when the re-acquisition started
+        self._recover_m: float | None = None  # recovery after a gap: distance left with raised gains
+        self.search_m = 0.0  # how far the dead-reckoned line has been moved away from the face (search outward)
 
     def _propagate(self, dt: float, odom: Pose2D | None = None) -> None:
         """Dead-reckon e and psi over dt (straight wall): from odometry if given, else the last command."""
@@ -223,12 +252,25 @@ class TrackingController:
             return
         self._wall_dir_rad += min(1.0, ds_m / mem) * (wall_dir - self._wall_dir_rad)
 
-    def curvature(self, e_m: float, psi_rad: float) -> tuple[float, bool]:
-        """The law's curvature (1/m) for an offset and yaw, and whether it saturated (no integral term)."""
+    def recovery_gain(self, e_m: float) -> float:
+        """Gain factor of the recovery after a gap for an offset: 1 below the band, recover_gain above it."""
+        c = self.config
+        if self._recover_m is None:
+            return 1.0
+        lo, hi = c.recover_band_m
+        w = min(1.0, max(0.0, (abs(e_m) - lo) / (hi - lo)))
+        return 1.0 + (c.recover_gain - 1.0) * w
+
+    def curvature(self, e_m: float, psi_rad: float, gain: float = 1.0) -> tuple[float, bool]:
+        """The law's curvature (1/m) for an offset and yaw, and whether it saturated (no integral term).
+
+        ``gain`` multiplies both ``k_e`` and ``k_psi`` (the recovery after a gap): the same damping at ``gain``
+        times the spatial bandwidth.
+        """
         c = self.config
         approach = math.radians(c.max_approach_deg)
-        psi_ref = -max(-approach, min(approach, math.atan(c.k_e_per_m * e_m)))
-        kappa = c.k_psi_per_m * (math.sin(psi_ref) - math.sin(psi_rad)) - c.k_i_per_m2 * self.integral_m2
+        psi_ref = -max(-approach, min(approach, math.atan(gain * c.k_e_per_m * e_m)))
+        kappa = gain * c.k_psi_per_m * (math.sin(psi_ref) - math.sin(psi_rad)) - c.k_i_per_m2 * self.integral_m2
         k_max = c.max_curvature_per_m
         return max(-k_max, min(k_max, kappa)), abs(kappa) > k_max
 
@@ -258,6 +300,7 @@ class TrackingController:
         if odom is not None and not isinstance(odom, Pose2D):
             raise InputError(f"odom must be a Pose2D or None, got {type(odom).__name__}")
         self._propagate(dt, odom)
+        blind_at_start = watch.blind_distance_m
         blocked = obstacle_danger(obstacle_ahead_m, c.safety)
         if blocked:
             return self._stop(blocked)
@@ -318,13 +361,22 @@ class TrackingController:
                 if self._probation_m < c.reacquire_probation_m:
                     absurd = f"re-acquiring the face: {self._probation_m:.2f} of {c.reacquire_probation_m:g} m agree"
                     cand = None
+        ds_cmd = abs(self._cmd.vx_mps) * max(dt, 0.0)
         if cand is not None:
+            blind_before = max(blind_at_start, self._blind_at_reacquire_m)
+            if self._have_state and blind_before >= c.recover_after_m and c.recover_gain > 1:
+                self._recover_m = c.recover_max_m  # first measurement after a gap: recover with raised gains
+            elif self._recover_m is not None:
+                self._recover_m -= ds_cmd
             self._probation_m = None
             self._anchor = None
             self._blind_at_reacquire_m = 0.0
+            self.search_m = 0.0
             source, d_m, h_deg, sigma = cand
             self._set_from(d_m, h_deg)
-            self._remember_heading(abs(self._cmd.vx_mps) * max(dt, 0.0))
+            self._remember_heading(ds_cmd)
+            if self._recover_m is not None and (self._recover_m <= 0 or abs(self.e_m) < c.recover_band_m[0]):
+                self._recover_m = None
         elif self._was_measured and self._have_state and self._wall_dir_rad is not None:
             # entering a blind stretch: dead-reckon from the averaged heading, not the last local one
             self.psi_rad = self._yaw_int_rad - self._wall_dir_rad
@@ -343,6 +395,13 @@ class TrackingController:
             decision = Decision.SLOW
             factor = c.safety.blind_speed_factor
             notes.append(reason)
+            if c.search_after_m is not None:
+                # blind for longer than a gap: perhaps too close to the face for the camera; move away from it
+                # (planes agreeing with dead reckoning during a re-acquisition restart the blind distance: back)
+                over = watch.blind_distance_m - c.search_after_m
+                self.search_m = min(c.search_max_m, c.search_rate * over) if over > 0 else 0.0
+                if self.search_m > 0:
+                    notes.append(f"blind longer than a gap: searching {self.search_m:.2f} m away from the face")
         # slow down for a large error or an uncertain estimate
         err = abs(self.e_m)
         if err > c.slow_error_m:
@@ -358,7 +417,12 @@ class TrackingController:
         tau = c.latency_s
         psi_p = self.psi_rad + self._cmd.wz_radps * tau
         e_p = self.e_m + vx * math.sin(self.psi_rad + 0.5 * self._cmd.wz_radps * tau) * tau
-        kappa, saturated = self.curvature(e_p, psi_p)
+        # the law works on the offset from the (searched) target line; the recovery gain on that offset
+        e_law = e_p - c.side_sign * self.search_m
+        gain = self.recovery_gain(e_law) if source else 1.0
+        kappa, saturated = self.curvature(e_law, psi_p, gain)
+        if gain > 1.0:
+            notes.append(f"recovering after a gap: gains x{gain:.2f}")
         if source and not saturated and c.k_i_per_m2 > 0 and dt > 0 and err < c.integral_band_m:
             lim = c.integral_limit_m2
             self.integral_m2 = max(-lim, min(lim, self.integral_m2 + self.e_m * self._cmd.vx_mps * dt))
