@@ -348,3 +348,27 @@ def test_recovery_and_search_config_checks() -> None:
                 {"search_after_m": 0.0}, {"search_rate": -1.0}, {"recover_max_m": math.nan}):
         with pytest.raises(ConfigError):
             TrackingConfig(**bad)  # type: ignore[arg-type]
+
+
+def test_a_known_row_direction_replaces_the_memory_in_gaps_when_they_agree() -> None:
+    """The face ran 2 deg off the row before the gap (a bend): with the row's direction the gap is driven along it."""
+
+    def psi_in_gap(row_dir_deg: float | None, odom: bool = True) -> float:
+        ctl = TrackingController(TrackingConfig())
+        if row_dir_deg is not None:
+            ctl.set_row_direction(math.radians(row_dir_deg))
+        t = 0.0
+        for k in range(90):  # 1.5 m at 0.5 m/s along x; the planes say the robot is yawed 2 deg off the face
+            t = k / 30
+            ctl.step(None, wall(0.6, 2.0, t), t, odom=Pose2D(0.5 * t, 0.0, 0.0) if odom else None)
+        t += 1 / 30
+        ctl.step(None, None, t, odom=Pose2D(0.5 * t, 0.0, 0.0) if odom else None)
+        return math.degrees(ctl.psi_rad)
+
+    assert psi_in_gap(None) == pytest.approx(2.0, abs=0.1)  # the remembered face direction
+    assert psi_in_gap(0.0) == pytest.approx(0.0, abs=0.1)  # the row's: 2 deg from memory, within the gate
+    assert psi_in_gap(10.0) == pytest.approx(2.0, abs=0.1)  # a map 8 deg off the memory is not trusted
+    # no odometry: the commanded yaw has no common frame with a map, the memory is used
+    assert psi_in_gap(0.0, odom=False) == pytest.approx(psi_in_gap(None, odom=False))
+    with pytest.raises(InputError):
+        TrackingController().set_row_direction(math.nan)

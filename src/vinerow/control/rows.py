@@ -593,6 +593,9 @@ class Mission:
         self.detector.reset()
         self.detector.update(pose, True)
         self.tracker.reset()
+        side = self.side
+        if side is not None:
+            self.tracker.set_row_direction(side.heading_rad)  # gaps: dead-reckon along the mapped side
         out = self.tracker.step(estimate, wall, stamp_s, odom=pose)
         return self._out(out.command, out.decision, f"row side {self.side_index}: {why}; {out.reason}", "follow")
 

@@ -93,6 +93,9 @@ class TrackingConfig:
     # this much travel; dead reckoning into a gap starts from it instead of the last, local heading (the face
     # bends near a gap edge: 3 deg off at the last full plane in the gaps scenario, 17 cm after 3 m); 0: off
     heading_memory_m: float = 1.5
+    # a known row direction (set_row_direction, the mission's map) replaces the memory in gaps when the two agree
+    # within this (a straight row; the face's own bends do not carry into the gap); beyond it the memory is used
+    map_heading_gate_deg: float = 3.0
     # recovery after a gap: the face beyond a gap is often 0.1-0.2 m off the dead-reckoned line (the canopy's offset
     # varies on wavelengths >= 4 m); once a measurement is taken after more than recover_after_m blind, both gains
     # are multiplied by up to recover_gain (same damping, recover_gain times the spatial bandwidth) while |e| is above
@@ -119,7 +122,8 @@ class TrackingConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"TrackingConfig.{name} must be a positive finite number, got {v!r}")
-        for name in ("k_i_per_m2", "latency_s", "reacquire_growth", "heading_memory_m", "recover_after_m",
+        for name in ("k_i_per_m2", "latency_s", "reacquire_growth", "heading_memory_m", "map_heading_gate_deg",
+                     "recover_after_m",
                      "recover_max_m", "search_rate", "search_max_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -183,8 +187,30 @@ class TrackingController:
         self._odom: Pose2D | None = None
         self._anchor: tuple[float, float] | None = None  # first agreeing plane of a re-acquisition (e, psi)
         self._blind_at_reacquire_m = 0.0  # blind distance when the re-acquisition started
+        self._row_dir_rad: float | None = None  # known row direction in the odometry frame (set_row_direction)
         self._recover_m: float | None = None  # recovery after a gap: distance left with raised gains
         self.search_m = 0.0  # how far the dead-reckoned line has been moved away from the face (search outward)
+
+    def set_row_direction(self, yaw_rad: float | None) -> None:
+        """The row's direction in the odometry frame (from a map), or None; kept until :meth:`reset`.
+
+        Dead reckoning into a gap then follows it instead of the face's remembered direction, when the two agree
+        within ``map_heading_gate_deg`` and the controller gets odometry poses.  In the block_gaps worlds
+        (straight rows whose faces bend on wavelengths of 4 m and more) that predicts the face 3 m beyond a gap
+        with 4.3 cm RMS instead of 6.0 cm (docs/control.md, "Gaps").
+        """
+        if yaw_rad is not None and not (isinstance(yaw_rad, (int, float)) and math.isfinite(yaw_rad)):
+            raise InputError(f"row direction must be a finite angle in radians or None, got {yaw_rad!r}")
+        self._row_dir_rad = None if yaw_rad is None else float(yaw_rad)
+
+    def _gap_wall_direction(self) -> float:
+        """The wall direction (odometry frame) to dead-reckon along in a gap: the map's if it agrees, else memory."""
+        assert self._wall_dir_rad is not None
+        mem = self._wall_dir_rad
+        if self._row_dir_rad is None or self._odom is None:
+            return mem
+        diff = math.remainder(self._row_dir_rad - mem, math.tau)
+        return mem + diff if abs(math.degrees(diff)) <= self.config.map_heading_gate_deg else mem
 
     def _propagate(self, dt: float, odom: Pose2D | None = None) -> None:
         """Dead-reckon e and psi over dt (straight wall): from odometry if given, else the last command."""
@@ -379,7 +405,7 @@ class TrackingController:
                 self._recover_m = None
         elif self._was_measured and self._have_state and self._wall_dir_rad is not None:
             # entering a blind stretch: dead-reckon from the averaged heading, not the last local one
-            self.psi_rad = self._yaw_int_rad - self._wall_dir_rad
+            self.psi_rad = self._yaw_int_rad - self._gap_wall_direction()
         self._was_measured = bool(source)
         factor = 1.0
         notes: list[str] = []
