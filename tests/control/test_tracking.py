@@ -300,12 +300,17 @@ def _settle_distance(log, gap_end: float, shift: float, band: float = 0.03) -> t
 
 
 def test_after_a_gap_the_recovery_gains_bring_the_robot_back_faster() -> None:
-    """Beyond a 2 m gap the face is 0.15 m farther: raised gains halve the distance back onto the line."""
+    """Beyond a 2 m gap the face is 0.15 m farther: raised gains halve the distance back onto the line.
+
+    With low base gains (2.0 and 0.6 /m, the defaults before the distance at the camera's height; the recovery is
+    off by default since the base gains are that high all the time).
+    """
     shift = 0.15
     runs = {}
     for g in (1.0, 2.0):
+        cfg = TrackingConfig(recover_gain=g, k_psi_per_m=2.0, k_e_per_m=0.6)
         log = closed_loop(0.5, np.random.default_rng(5), duration_s=40.0, y0=0.6, yaw0_deg=0.0, gap=(6.0, 8.0),
-                          config=TrackingConfig(recover_gain=g), shift_after_gap_m=shift)
+                          config=cfg, shift_after_gap_m=shift)
         runs[g] = _settle_distance(log, 8.0, shift)
     (slow, _), (fast, overshoot) = runs[1.0], runs[2.0]
     assert fast < 0.65 * slow
@@ -313,7 +318,7 @@ def test_after_a_gap_the_recovery_gains_bring_the_robot_back_faster() -> None:
 
 
 def test_recovery_gain_ramps_with_the_offset_and_ends() -> None:
-    ctl = TrackingController(TrackingConfig())
+    ctl = TrackingController(TrackingConfig(recover_gain=2.0))
     assert ctl.recovery_gain(0.2) == 1.0  # no gap yet
     assert _blind_then(ctl, [(0.45, 0.0)]) == [True]  # a closer parallel face after a gap: taken at once
     c = ctl.config

@@ -69,8 +69,12 @@ class TrackingConfig:
     wheelbase_m: float = 0.75  # config.RobotGeometry.wheelbase_m (B.6)
     track_m: float = 0.58  # config.RobotGeometry.track_m (B.6)
     steering_angle_deg: float = 30.0  # config.RobotGeometry.steering_angle_deg (B.6)
-    k_psi_per_m: float = 2.0  # heading gain on curvature (1/m)
-    k_e_per_m: float = 0.6  # lateral error -> reference heading (1/m)
+    k_psi_per_m: float = 4.0  # heading gain on curvature (1/m); 2.0 before the distance at the camera height
+    k_e_per_m: float = 1.5  # lateral error -> reference heading (1/m); 0.6 before
+    # the gains are spatial, so the loop's bandwidth in time is v * k_psi; above max_bandwidth_radps both gains are
+    # scaled down together (same damping) so that the vehicle's ~0.15 s of delay and steering rate keep it stable:
+    # 4 /m and 1.5 /m at 0.5 m/s, 3 /m and 1.125 /m at 1.0 m/s
+    max_bandwidth_radps: float = 3.0
     k_i_per_m2: float = 0.1  # integral of the lateral error over distance (1/m²); 0 disables
     integral_limit_m2: float = 0.5  # |∫e ds| clamp (anti-windup)
     integral_band_m: float = 0.05  # integrate only while |e| is below this (no windup on entry transients)
@@ -101,7 +105,7 @@ class TrackingConfig:
     # are multiplied by up to recover_gain (same damping, recover_gain times the spatial bandwidth) while |e| is above
     # recover_band_m, ramping back to 1 at recover_band_m (no jump); the recovery ends there or after recover_max_m
     recover_after_m: float = 0.5
-    recover_gain: float = 2.0  # 1: off
+    recover_gain: float = 1.0  # 1: off (since k_psi 4 and k_e 1.5 are the default, the old 2 x (2.0, 0.6))
     recover_band_m: tuple[float, float] = (0.02, 0.06)  # |e| where the gain factor is 1 ... recover_gain
     recover_max_m: float = 3.0
     # search outward after a blind stretch longer than a gap: the camera (0.29 m right of base_link, D435 minimum
@@ -115,7 +119,8 @@ class TrackingConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
-        for name in ("d_des_m", "speed_mps", "wheelbase_m", "track_m", "k_psi_per_m", "k_e_per_m", "integral_limit_m2",
+        for name in ("d_des_m", "speed_mps", "wheelbase_m", "track_m", "k_psi_per_m", "k_e_per_m",
+                     "max_bandwidth_radps", "integral_limit_m2",
                      "integral_band_m", "max_approach_deg", "slow_error_m", "min_speed_factor",
                      "reacquire_after_m", "reacquire_window_m", "reacquire_window_deg",
                      "reacquire_probation_m", "reacquire_consistency_m", "reacquire_consistency_deg"):
@@ -446,7 +451,8 @@ class TrackingController:
         # the law works on the offset from the (searched) target line; the recovery gain on that offset
         e_law = e_p - c.side_sign * self.search_m
         gain = self.recovery_gain(e_law) if source else 1.0
-        kappa, saturated = self.curvature(e_law, psi_p, gain)
+        speed_scale = min(1.0, c.max_bandwidth_radps / max(vx * c.k_psi_per_m, 1e-9))
+        kappa, saturated = self.curvature(e_law, psi_p, gain * speed_scale)
         if gain > 1.0:
             notes.append(f"recovering after a gap: gains x{gain:.2f}")
         if source and not saturated and c.k_i_per_m2 > 0 and dt > 0 and err < c.integral_band_m:
