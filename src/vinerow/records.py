@@ -69,8 +69,10 @@ class Plane:
 class WallMeasurement:
     """The vine wall seen from the robot: one camera frame turned into base_link quantities.
 
-    ``distance_m`` is the perpendicular distance from the base_link origin to
-    the wall plane (vinerow's definition).  ``thesis_distance_m`` is what
+    ``distance_m`` is the horizontal distance from base_link's vertical axis
+    to the wall plane, at the camera's height (vinerow's definition; for a
+    vertical wall the perpendicular distance from base_link's origin, and
+    insensitive to the fitted plane's tilt: geometry.wall_from_plane).  ``thesis_distance_m`` is what
     Appendix B.4 computes, ``|p_base|`` of the plane point closest to the
     camera, which also counts the camera's height and offset (kept for the
     faithful thesis mode; see docs/thesis-fixes.md).  ``nx`` is the x
