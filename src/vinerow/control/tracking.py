@@ -27,8 +27,12 @@ with the last command (the vehicle layer's 0.1 s tick and the camera); the
 integral runs only while ``|e| < integral_band_m`` and the curvature is not
 saturated (no windup while entering a row), and
 between measurements (gaps of missing vines) the controller dead-reckons
-``e`` and ``psi`` from its own commands, at reduced speed, until the safety
-limits stop it.
+``e`` and ``psi`` from odometry (or its own commands), at reduced speed,
+along the face's remembered direction or a known row direction
+(:meth:`TrackingController.set_row_direction`), until the safety limits stop
+it.  After a gap both gains are raised (``recover_gain``) while the offset is
+large; blind for longer than a gap, it moves away from the face
+(``search_after_m``): the side camera cannot see a face that is too close.
 """
 
 from __future__ import annotations
@@ -123,8 +127,7 @@ class TrackingConfig:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"TrackingConfig.{name} must be a positive finite number, got {v!r}")
         for name in ("k_i_per_m2", "latency_s", "reacquire_growth", "heading_memory_m", "map_heading_gate_deg",
-                     "recover_after_m",
-                     "recover_max_m", "search_rate", "search_max_m"):
+                     "recover_after_m", "recover_max_m", "search_rate", "search_max_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"TrackingConfig.{name} must be a finite number >= 0, got {v!r}")
