@@ -5,11 +5,14 @@ Not in the thesis (its robot follows one wall until stopped by hand).
 * **Row end** (:class:`RowEndDetector`): the canopy is gone for longer than a
   gap of missing vines can be.  Measured by the *distance travelled* (from
   odometry) since the last plane, not by time, so slowing down in a gap never
-  turns it into an end: default ``max_gap_m = 3.0`` plus ``margin_m = 0.5``.
+  turns it into an end: default ``max_gap_m = 3.0`` plus ``margin_m = 1.0``.
   Because the mission knows each side's end from its map, a loss of the
   canopy within ``expected_end_tolerance_m`` (1 m) of that end is taken as
   the end after ``min_blind_m`` (1 m): the turn then starts 1 m into the
-  headland instead of 3.5 m (``expected_end_tolerance_m=None``: camera only).
+  headland instead of 4 m (``expected_end_tolerance_m=None``: camera only),
+  and a loss more than ``max_early_end_m`` (3 m) before it is never an end
+  (the camera may just not see a face that came too close; the tracking
+  controller searches for it and otherwise stops at its blind limit).
   The end is located at the last measured pose, projected on the face line,
   plus ``end_offset_m`` (the camera sees the canopy until its edge leaves the
   crop; calibrate in the simulator).
