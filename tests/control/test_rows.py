@@ -137,7 +137,8 @@ def _measure(x: float, y: float, yaw: float, gaps: list[tuple[float, float]], sh
 
 
 def run_mission(gaps: list[tuple[float, float]], rng: np.random.Generator, duration_s: float = 200.0,
-                config: MissionConfig | None = None, **camera: float):
+                config: MissionConfig | None = None, odom_yaw_drift_per_m: float = 0.0, **camera: float):
+    """The mission on two faces of a 20 m alley; the odometry it gets drifts in yaw by ``odom_yaw_drift_per_m``."""
     sides = (
         RowSide((0.0, FACE_A), (ROW_LEN, FACE_A), name="row0 north"),
         RowSide((ROW_LEN, FACE_B), (0.0, FACE_B), name="row1 south"),
@@ -145,13 +146,14 @@ def run_mission(gaps: list[tuple[float, float]], rng: np.random.Generator, durat
     mission = Mission(config or MissionConfig(sides=sides))
     kf = ConstantVelocityKalman()
     x, y, yaw, v, dt = -1.0, 0.6, 0.0, 0.0, 1 / 30
+    ox, oy, oyaw = x, y, yaw  # the odometry's pose
     log = []
     for k in range(int(duration_s / dt)):
         t = k * dt
         m = _measure(x, y, yaw, gaps, **camera)
         w = None if m is None else wall(m[0] + rng.normal(0, 0.004), m[1] + rng.normal(0, 0.3), t)
         est = kf.update(w, t)
-        out = mission.step(est, w, Pose2D(x, y, yaw), t)
+        out = mission.step(est, w, Pose2D(ox, oy, oyaw), t)
         if out.reset_filter:
             kf.reset()
         log.append((t, x, y, yaw, out.phase, out.row_side, out.decision))
@@ -162,6 +164,9 @@ def run_mission(gaps: list[tuple[float, float]], rng: np.random.Generator, durat
         x += v * math.cos(yaw) * dt
         y += v * math.sin(yaw) * dt
         yaw += v * kappa * dt
+        ox += v * math.cos(oyaw) * dt
+        oy += v * math.sin(oyaw) * dt
+        oyaw += v * (kappa + odom_yaw_drift_per_m) * dt
     return mission, log
 
 
@@ -265,21 +270,26 @@ def _sides() -> tuple[RowSide, ...]:
 
 
 def test_a_face_too_close_to_see_beyond_a_gap_is_not_a_row_end(rng: np.random.Generator) -> None:
-    """The mechanism of the false row end of block_gaps seed 4, and the fix: search outward, map guard."""
+    """The mechanism of the false row end of block_gaps seed 4, and the fix: search outward, map guard.
+
+    Row anchoring off: the face here is 0.2 m off the map beyond the gap, which the anchoring would carry into the
+    next row's entry, where this synthetic camera is blind below 0.46 m.
+    """
     old = MissionConfig(sides=_sides(), tracking=TrackingConfig(search_after_m=None),
-                        row_end=RowEndConfig(max_early_end_m=None))
+                        row_end=RowEndConfig(max_early_end_m=None), anchor_length_m=None)
     mission, _ = run_mission([(6.0, 9.0)], rng, config=old, **BLIND_FACE)
     assert mission.row_ends
     assert mission.row_ends[0].progress_m < 7.0  # before the fix: the gap taken for the end
     # the map guard alone: no false end (no turn through the canopy), the controller stops at its blind limit
-    guard = MissionConfig(sides=_sides(), tracking=TrackingConfig(search_after_m=None))
+    guard = MissionConfig(sides=_sides(), tracking=TrackingConfig(search_after_m=None), anchor_length_m=None)
     mission, log = run_mission([(6.0, 9.0)], rng, config=guard, **BLIND_FACE)
     assert not mission.row_ends
     assert log[-1][6] is Decision.STOP
     assert log[-1][4] == "follow"
     assert "lost row" in mission.step(None, None, Pose2D(log[-1][1], log[-1][2], log[-1][3]), 1e4).reason
     # the defaults: blind longer than a gap, the robot moves away from the face, sees it again and goes on
-    mission, log = run_mission([(6.0, 9.0)], rng, **BLIND_FACE)
+    mission, log = run_mission([(6.0, 9.0)], rng, config=MissionConfig(sides=_sides(), anchor_length_m=None),
+                               **BLIND_FACE)
     assert log[-1][4] == "done"
     assert [e.row_side for e in mission.row_ends] == [0, 1]
     assert mission.row_ends[0].progress_m == pytest.approx(ROW_LEN, abs=0.25)
@@ -298,3 +308,30 @@ def test_row_end_map_guard() -> None:
     assert off.update(Pose2D(4.1, 0, 0), False, remaining_m=14.0)
     with pytest.raises(ConfigError):
         RowEndConfig(max_early_end_m=-1.0)
+
+
+@pytest.mark.parametrize("drift_deg_per_m", [0.2, -0.3])
+def test_row_anchoring_keeps_the_turn_on_the_map_when_odometry_drifts(drift_deg_per_m: float,
+                                                                      rng: np.random.Generator) -> None:
+    """Odometry whose yaw drifts by 0.2-0.3 deg per metre: 20 m of row put it 1.2-1.8 m sideways (a 250 m row of
+    the endurance scenario drifted 1.2 m in the simulator).  With the anchoring the turn still enters the next
+    row and the mission ends; without it the robot enters far off the next side and never finds its face."""
+    drift = math.radians(drift_deg_per_m)
+    mission, log = run_mission([], rng, odom_yaw_drift_per_m=drift)
+    assert log[-1][4] == "done"
+    assert [e.row_side for e in mission.row_ends] == [0, 1]
+    assert mission.row_ends[1].progress_m == pytest.approx(ROW_LEN, abs=0.25)
+    side1 = np.array([FACE_B - r[2] for r in log if r[4] == "follow" and r[5] == 1 and 2.0 < r[1] < 18.0])
+    assert np.max(np.abs(side1 - 0.6)) < 0.05
+    assert abs(mission.correction.yaw_rad) > 0.5 * abs(drift) * ROW_LEN  # it did correct the drift
+    off = MissionConfig(sides=_sides(), anchor_length_m=None)
+    mission, log = run_mission([], rng, config=off, odom_yaw_drift_per_m=drift, duration_s=120.0)
+    assert log[-1][4] != "done"
+
+
+def test_to_map_applies_the_correction() -> None:
+    m = Mission(MissionConfig(sides=_sides()))
+    p = Pose2D(1.0, 2.0, 0.3)
+    assert m.to_map(p) == p  # no correction yet
+    with pytest.raises(ConfigError):
+        MissionConfig(sides=_sides(), anchor_length_m=0.0)

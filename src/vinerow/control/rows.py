@@ -436,8 +436,16 @@ class MissionConfig:
     row_end: RowEndConfig = field(default_factory=RowEndConfig)
     turn: TurnConfig = field(default_factory=TurnConfig)
     enter_speed_mps: float = 0.3  # speed along a side's line before the camera sees its face
+    # row anchoring: while the face is seen, the odometry is corrected towards the map so that the robot's yaw and
+    # its offset from the side's line are what the camera measures (odometry drifts sideways with its yaw error:
+    # 1.2 m over a 250 m row in the simulator, enough to turn into the next row's canopy); the correction follows
+    # the measurement over this much travel (the face wiggles about the mapped line by up to ~0.1 m on 4-28 m
+    # wavelengths; odometry drifts by ~5 mm per metre); None: off
+    anchor_length_m: float | None = 10.0
 
     def __post_init__(self) -> None:
+        if self.anchor_length_m is not None:
+            _finite_positive(self.anchor_length_m, "MissionConfig.anchor_length_m")
         if not isinstance(self.sides, tuple) or not self.sides or not all(isinstance(s, RowSide) for s in self.sides):
             raise ConfigError("MissionConfig.sides must be a non-empty tuple of RowSide")
         for s in self.sides:
@@ -495,6 +503,46 @@ class Mission:
         self._prev_pose: Pose2D | None = None
         self._last_s: float | None = None
         self._pending_reset = False
+        # map_from_odom correction (rotation, translation): pose_map = R(theta) p_odom + t, yaw_map = yaw + theta
+        self._corr_theta = 0.0
+        self._corr_t = np.zeros(2)
+
+    @property
+    def correction(self) -> Pose2D:
+        """The map-from-odometry correction the row anchoring has applied so far (x, y, yaw)."""
+        return Pose2D(float(self._corr_t[0]), float(self._corr_t[1]), self._corr_theta)
+
+    def to_map(self, pose: Pose2D) -> Pose2D:
+        """An odometry pose in the map frame of the sides (with the row anchoring's correction)."""
+        c, sn = math.cos(self._corr_theta), math.sin(self._corr_theta)
+        x = c * pose.x_m - sn * pose.y_m + float(self._corr_t[0])
+        y = sn * pose.x_m + c * pose.y_m + float(self._corr_t[1])
+        return Pose2D(x, y, math.remainder(pose.yaw_rad + self._corr_theta, math.tau))
+
+    def _anchor(self, pose_map: Pose2D, estimate: RowEstimate | None, side: RowSide, moved_m: float) -> None:
+        """Pull the correction towards what the camera says: the yaw and the offset from the side's face line.
+
+        Observed in the map: ``yaw = heading(side) + psi`` and the signed offset from the face line (left of it
+        in the driving direction) ``+d`` for a wall on the right, ``-d`` on the left.  Both errors are blended in
+        with ``alpha = moved / anchor_length_m``; the rotation turns about the robot's position.
+        """
+        length = self.config.anchor_length_m
+        if length is None or estimate is None or not estimate.measured or moved_m <= 0:
+            return
+        alpha = min(1.0, moved_m / length)
+        yaw_obs = side.heading_rad + math.radians(estimate.heading_deg)
+        d_theta = alpha * math.remainder(yaw_obs - pose_map.yaw_rad, math.tau)
+        u = side.direction
+        left = np.array([-u[1], u[0]])
+        p = np.array([pose_map.x_m, pose_map.y_m])
+        lat_pred = float((p - np.asarray(side.start_m, dtype=np.float64)) @ left)
+        lat_obs = estimate.distance_m if side.wall_side == "right" else -estimate.distance_m
+        d_lat = alpha * (lat_obs - lat_pred)
+        c, sn = math.cos(d_theta), math.sin(d_theta)
+        rot = np.array([[c, -sn], [sn, c]])
+        # every map point q moves to rot (q - p) + p + d_lat left: compose that into the correction
+        self._corr_theta = math.remainder(self._corr_theta + d_theta, math.tau)
+        self._corr_t = rot @ (self._corr_t - p) + p + d_lat * left
 
     @property
     def side(self) -> RowSide | None:
@@ -534,9 +582,11 @@ class Mission:
         if not math.isfinite(stamp_s) or (self._last_s is not None and stamp_s < self._last_s):
             raise InputError(f"Mission.step: stamp {stamp_s!r} is not finite or goes backwards")
         self._last_s = float(stamp_s)
-        moved = 0.0 if self._prev_pose is None else math.hypot(pose.x_m - self._prev_pose.x_m,
-                                                                pose.y_m - self._prev_pose.y_m)
-        self._prev_pose = pose
+        odom = pose  # the tracker dead-reckons on the raw odometry (no jumps); the rest works in the map frame
+        moved = 0.0 if self._prev_pose is None else math.hypot(odom.x_m - self._prev_pose.x_m,
+                                                                odom.y_m - self._prev_pose.y_m)
+        self._prev_pose = odom
+        pose = self.to_map(odom)
         side = self.side
         blocked = obstacle_danger(obstacle_ahead_m, self.config.tracking.safety)
         if blocked and self.phase != "done":
@@ -550,7 +600,7 @@ class Mission:
             assert self._follower is not None
             fol = self._follower
             if fol.remaining_m <= self.config.turn.handover_m and face:
-                return self._begin_follow(estimate, wall, pose, stamp_s, "turn done, face seen")
+                return self._begin_follow(estimate, wall, pose, odom, stamp_s, "turn done, face seen")
             if fol.remaining_m <= 1e-6:
                 self.phase = "enter"
                 self._enter_m = 0.0
@@ -561,7 +611,7 @@ class Mission:
         if self.phase == "enter":
             self._enter_m += moved
             if face:
-                return self._begin_follow(estimate, wall, pose, stamp_s, "face seen")
+                return self._begin_follow(estimate, wall, pose, odom, stamp_s, "face seen")
             limit = self.config.turn.entry_length_m + self.config.tracking.safety.max_blind_distance_m
             if self._enter_m > limit:
                 self.phase = "stopped"
@@ -586,11 +636,14 @@ class Mission:
         ended = self.detector.update(pose, face_now, remaining)
         if ended:
             return self._row_end(pose)
-        out = self.tracker.step(estimate, wall, stamp_s, odom=pose)
+        if face_now:
+            self._anchor(pose, estimate, side, moved)
+            self.tracker.set_row_direction(side.heading_rad - self._corr_theta)  # the map's row, odometry frame
+        out = self.tracker.step(estimate, wall, stamp_s, odom=odom)
         return self._out(out.command, out.decision, f"row side {i}: {out.reason}", "follow")
 
     def _begin_follow(self, estimate: RowEstimate | None, wall: WallMeasurement | None, pose: Pose2D,
-                      stamp_s: float, why: str) -> MissionOutput:
+                      odom: Pose2D, stamp_s: float, why: str) -> MissionOutput:
         self.phase = "follow"
         self._follower = None
         self.detector.reset()
@@ -598,8 +651,9 @@ class Mission:
         self.tracker.reset()
         side = self.side
         if side is not None:
-            self.tracker.set_row_direction(side.heading_rad)  # gaps: dead-reckon along the mapped side
-        out = self.tracker.step(estimate, wall, stamp_s, odom=pose)
+            # gaps: dead-reckon along the mapped side (in the odometry frame the tracker works in)
+            self.tracker.set_row_direction(side.heading_rad - self._corr_theta)
+        out = self.tracker.step(estimate, wall, stamp_s, odom=odom)
         return self._out(out.command, out.decision, f"row side {self.side_index}: {why}; {out.reason}", "follow")
 
     def _row_end(self, pose: Pose2D) -> MissionOutput:
