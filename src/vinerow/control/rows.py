@@ -234,7 +234,9 @@ class TurnConfig:
     k_psi_per_m: float = 2.5  # feedforward: heading gain on curvature
     k_e_per_m: float = 1.0  # feedforward: lateral error -> reference heading
     lookahead_m: float = 0.7  # pure pursuit look-ahead distance (and the nearest-sample search window)
-    entry_length_m: float = 0.5  # the path ends this far before the next side's start (in the headland)
+    # the path ends this far before the next side's start (in the headland): a straight lead-in on which the robot
+    # settles after the last arc (0.5 m left it 8-12 deg and 0.1 m off at the hand-over in the block scenario)
+    entry_length_m: float = 1.5
     handover_m: float = 0.3  # hand over to tracking when this close to the path end and the face is seen
     handover_heading_deg: float = 15.0  # ... and the seen face is within this angle (not a row end or a post)
     handover_distance_m: float = 0.4  # ... and within this of the set distance
