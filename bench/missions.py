@@ -44,6 +44,8 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from pathlib import Path
 from typing import Any
 
+from vinerow.cli._common import positive_float, positive_int
+
 ISSUE_SEEDS = 20
 COVERAGE_MIN = 0.95
 ROW_END_MAX_M = 0.25
@@ -80,37 +82,17 @@ def parse_seeds(text: str) -> list[int]:
     return sorted(seeds)
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None,
                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     p.add_argument("--scenario", default="block", help="mission scenario (default block)")
     p.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-19"), help="e.g. 0-19 or 0,3,5 (default 0-19)")
-    p.add_argument("--jobs", type=_positive_int, default=2, help="worker processes (default 2)")
+    p.add_argument("--jobs", type=positive_int, default=2, help="worker processes (default 2)")
     p.add_argument("--out", type=Path, default=None, help="JSON-lines results file (default missions_SCENARIO.jsonl)")
     p.add_argument("--controller", default=None, help="controller (default: the scenario's)")
     p.add_argument("--filter", default=None, help="filter (default: the scenario's)")
-    p.add_argument("--speed", type=_positive_float, default=None, help="forward speed m/s (default: the scenario's)")
-    p.add_argument("--max-time", type=_positive_float, default=None, help="simulated time limit s")
+    p.add_argument("--speed", type=positive_float, default=None, help="forward speed m/s (default: the scenario's)")
+    p.add_argument("--max-time", type=positive_float, default=None, help="simulated time limit s")
     p.add_argument("--baseline", action="store_true",
                    help="also run the thesis chain (default scenario, thesis controller, no filter) on the seeds")
     p.add_argument("--reference", default=None, metavar="SCENARIO",

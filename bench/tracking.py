@@ -14,20 +14,14 @@ import multiprocessing as mp
 import time
 from typing import Any
 
+from missions import parse_seeds  # bench/missions.py, beside this script
+
 # issue 5, "Targets in the simulator": speed -> (lateral RMS, p95, max, heading RMS) limits; None: no target
 TARGETS: dict[float, tuple[float | None, float | None, float | None, float | None]] = {
     0.5: (0.02, None, 0.06, 1.0),
     1.0: (0.025, 0.05, None, None),
 }
 KEYS = ("lateral_error_rms_m", "lateral_error_p95_m", "lateral_error_max_m", "heading_error_rms_deg")
-
-
-def _seeds(text: str) -> list[int]:
-    out: list[int] = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        out += list(range(int(a), int(b) + 1)) if b else [int(a)]
-    return out
 
 
 def _run(job: tuple[str, int, float | None]) -> dict[str, Any]:
@@ -47,12 +41,12 @@ def _run(job: tuple[str, int, float | None]) -> dict[str, Any]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="0-4")
+    ap.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-4"), help="e.g. 0-4 or 0,3,5")
     ap.add_argument("--speeds", nargs="+", type=float, default=[0.5, 1.0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--no-baseline", action="store_true")
     args = ap.parse_args()
-    seeds = _seeds(args.seeds)
+    seeds = args.seeds
     jobs: list[tuple[str, int, float | None]] = [("tracking", s, v) for v in args.speeds for s in seeds]
     if not args.no_baseline:
         jobs += [("thesis", s, None) for s in seeds]

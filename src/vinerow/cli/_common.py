@@ -53,6 +53,13 @@ def nonnegative_int(text: str) -> int:
     return value
 
 
+def positive_int(text: str) -> int:
+    value = nonnegative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1: {text!r}")
+    return value
+
+
 def print_json(obj: Any) -> None:
     """Print one JSON object on stdout (numpy values converted, NaN/inf as null)."""
     json.dump(to_jsonable(obj), sys.stdout, allow_nan=False)
