@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from vinerow.config import CameraMount
 from vinerow.errors import ConfigError, InputError
-from vinerow.records import FloatArray, Plane, WallMeasurement
+from vinerow.records import FloatArray, Plane, Pose2D, WallMeasurement
 
 
 def _as_vector3(value: ArrayLike, name: str) -> FloatArray:
@@ -88,6 +88,12 @@ class Transform:
 def wrap_angle(angle_rad: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def pose_step(prev: Pose2D, now: Pose2D) -> tuple[float, float]:
+    """Distance driven (m) and yaw change (rad, wrapped to [-pi, pi]) from one planar pose to the next."""
+    return (math.hypot(now.x_m - prev.x_m, now.y_m - prev.y_m),
+            math.remainder(now.yaw_rad - prev.yaw_rad, math.tau))
 
 
 def transform_plane(plane_normal: ArrayLike, plane_offset: float, a_to_b: Transform) -> tuple[FloatArray, float]:

@@ -253,13 +253,8 @@ class RowPipeline:
             # no filter memory across a headland: while turning or entering, the estimate is the raw plane
             # (the planes seen in a turn are row ends and posts; their history would corrupt the next row)
             self.filter.reset()
-        if isinstance(self.filter, ConstantVelocityKalman):
-            # the odometry pose, when given, makes the robot's own motion a known input of the prediction
-            estimate: RowEstimate | None = self.filter.update(usable, stamp_s, odom=pose)
-        elif self.filter is not None:
-            estimate = self.filter.update(usable, stamp_s)
-        else:
-            estimate = None
+        # the odometry pose, when given, makes the robot's own motion a known input of the CV filter's prediction
+        estimate = self.filter.update(usable, stamp_s, odom=pose) if self.filter is not None else None
         row_side: int | None = None
         phase = ""
         if isinstance(self.controller, Mission):

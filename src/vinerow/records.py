@@ -16,6 +16,9 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
+WALL_SIDES = ("right", "left")  # which side of the robot the followed wall is on (the camera looks there)
+
+
 class SteeringMode(enum.StrEnum):
     """The four steering modes of the thesis robot (Appendix B.5); values are the state strings it publishes."""
 

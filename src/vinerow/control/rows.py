@@ -43,7 +43,17 @@ import numpy as np
 from vinerow.control.safety import obstacle_danger
 from vinerow.control.tracking import TrackingConfig, TrackingController, max_curvature_per_m
 from vinerow.errors import ConfigError, InputError
-from vinerow.records import STOP_COMMAND, Decision, FloatArray, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
+from vinerow.geometry import pose_step
+from vinerow.records import (
+    STOP_COMMAND,
+    WALL_SIDES,
+    Decision,
+    FloatArray,
+    Pose2D,
+    RowEstimate,
+    VelocityCommand,
+    WallMeasurement,
+)
 
 TWO_PI = 2.0 * math.pi
 
@@ -80,7 +90,7 @@ class RowSide:
             raise ConfigError(f"RowSide {self.name!r}: start_m and end_m must be two finite numbers each")
         if math.hypot(self.end_m[0] - self.start_m[0], self.end_m[1] - self.start_m[1]) < 1.0:
             raise ConfigError(f"RowSide {self.name!r}: start and end must be at least 1 m apart")
-        if self.wall_side not in ("right", "left"):
+        if self.wall_side not in WALL_SIDES:
             raise ConfigError(f"RowSide {self.name!r}: wall_side must be 'right' or 'left', got {self.wall_side!r}")
         _finite_positive(self.distance_m, f"RowSide {self.name!r}: distance_m")
 
@@ -410,7 +420,7 @@ class RowEndDetector:
         """``remaining_m``: known distance from the last measured pose to the side's end (None: unknown)."""
         c = self.config
         if self._prev is not None:
-            self.blind_m += math.hypot(pose.x_m - self._prev.x_m, pose.y_m - self._prev.y_m)
+            self.blind_m += pose_step(self._prev, pose)[0]
         self._prev = pose
         if measured:
             self.blind_m = 0.0
@@ -585,8 +595,7 @@ class Mission:
             raise InputError(f"Mission.step: stamp {stamp_s!r} is not finite or goes backwards")
         self._last_s = float(stamp_s)
         odom = pose  # the tracker dead-reckons on the raw odometry (no jumps); the rest works in the map frame
-        moved = 0.0 if self._prev_pose is None else math.hypot(odom.x_m - self._prev_pose.x_m,
-                                                                odom.y_m - self._prev_pose.y_m)
+        moved = 0.0 if self._prev_pose is None else pose_step(self._prev_pose, odom)[0]
         self._prev_pose = odom
         pose = self.to_map(odom)
         side = self.side

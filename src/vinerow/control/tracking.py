@@ -43,9 +43,9 @@ from dataclasses import dataclass, field
 from vinerow.control.output import ControlOutput
 from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, obstacle_danger
 from vinerow.errors import ConfigError, InputError
-from vinerow.records import STOP_COMMAND, Decision, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
+from vinerow.geometry import pose_step
+from vinerow.records import STOP_COMMAND, WALL_SIDES, Decision, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
 
-WALL_SIDES = ("right", "left")
 STEERING_MODES = ("2wd", "4wd")
 
 
@@ -227,8 +227,7 @@ class TrackingController:
             if prev is None:
                 self._yaw_int_rad = odom.yaw_rad
                 return
-            dyaw = math.remainder(odom.yaw_rad - prev.yaw_rad, math.tau)
-            ds = math.hypot(odom.x_m - prev.x_m, odom.y_m - prev.y_m)
+            ds, dyaw = pose_step(prev, odom)
             self._yaw_int_rad += dyaw
             if self._have_state:
                 self.e_m += ds * math.sin(self.psi_rad + 0.5 * dyaw)

@@ -39,10 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from vinerow.errors import ConfigError, EstimationError
-from vinerow.records import FloatArray, Pose2D, RowEstimate, WallMeasurement
+from vinerow.geometry import pose_step
+from vinerow.records import WALL_SIDES, FloatArray, Pose2D, RowEstimate, WallMeasurement
 
 DISTANCE_SOURCES = ("perpendicular", "thesis")
-WALL_SIDES = ("right", "left")
 
 # Thesis state order, used by both filters: [theta_dot, theta, d_dot, d].
 I_HEADING_RATE, I_HEADING, I_DISTANCE_RATE, I_DISTANCE = 0, 1, 2, 3
@@ -260,7 +260,9 @@ class ThesisKalman:
         self.p: FloatArray = np.diag(np.asarray(self.config.p0_diag, dtype=np.float64))
         self._last_s: float | None = None
 
-    def update(self, measurement: WallMeasurement | None, stamp_s: float) -> RowEstimate:
+    def update(self, measurement: WallMeasurement | None, stamp_s: float,
+               odom: Pose2D | None = None) -> RowEstimate:
+        """One frame; ``odom`` is accepted for the common filter interface and ignored (B.7 has no odometry)."""
         last = self._last_s
         stamp = _check_stamp(stamp_s, last)
         y = None if measurement is None else measurement_vector(measurement, self.config.distance_source)
@@ -341,6 +343,11 @@ class CVKalmanConfig:
             raise ConfigError(f"CVKalmanConfig.noise_adapt_rate must be in (0, 1), got {self.noise_adapt_rate!r}")
         if self.max_noise_scale < 1.0:
             raise ConfigError("CVKalmanConfig.max_noise_scale must be at least 1")
+
+    @property
+    def side_sign(self) -> float:
+        """+1 for a wall on the right, -1 on the left: the sign of ``ds · sin(psi)`` on the distance."""
+        return 1.0 if self.wall_side == "right" else -1.0
 
 
 class ConstantVelocityKalman:
@@ -425,8 +432,7 @@ class ConstantVelocityKalman:
             for _ in range(steps):
                 x, p = kf_predict(x, p, cv_transition(h), cv_process_noise(h, q_h, q_d))
         if motion is not None:
-            side = 1.0 if c.wall_side == "right" else -1.0
-            x, p = motion_input(x, p, motion[0], motion[1], side, c.odometry_yaw_noise_deg**2,
+            x, p = motion_input(x, p, motion[0], motion[1], c.side_sign, c.odometry_yaw_noise_deg**2,
                                 c.odometry_distance_noise_m**2)
         return x, p
 
@@ -443,8 +449,8 @@ class ConstantVelocityKalman:
         prev, self._odom = self._odom, odom
         if prev is None:
             return None
-        ds = math.hypot(odom.x_m - prev.x_m, odom.y_m - prev.y_m)
-        return ds, math.degrees(math.remainder(odom.yaw_rad - prev.yaw_rad, math.tau))
+        ds, dyaw = pose_step(prev, odom)
+        return ds, math.degrees(dyaw)
 
     def update(self, measurement: WallMeasurement | None, stamp_s: float,
                odom: Pose2D | None = None) -> RowEstimate:
