@@ -25,7 +25,6 @@ from vinerow.records import FloatArray, Pose2D, WallMeasurement
 from vinerow.sim.scenarios import run_scenario
 
 FILTERS = ("raw", "thesis", "cv", "cv+odometry")
-CV_CONFIG = CVKalmanConfig()  # the defaults; --cv FIELD=VALUE changes them (tuning)
 
 
 def _wall(d: float, h: float, s: float) -> WallMeasurement:
@@ -46,15 +45,15 @@ def _lag_s(t: FloatArray, est: FloatArray, true: FloatArray, max_lag_s: float = 
     return best_k * dt
 
 
-def replay(r, d_des: float) -> dict[str, dict[str, FloatArray]]:
+def replay(r, d_des: float, cv: CVKalmanConfig) -> dict[str, dict[str, FloatArray]]:
     t = np.asarray(r.t)
     md, mh = np.asarray(r.measured_distance_m), np.asarray(r.measured_heading_deg)
     out: dict[str, dict[str, FloatArray]] = {}
     makers = {
         "raw": None,
         "thesis": lambda: ThesisKalman(ThesisKalmanConfig(x0=(0.0, 0.0, 0.0, d_des))),
-        "cv": lambda: ConstantVelocityKalman(replace(CV_CONFIG, use_odometry=False)),
-        "cv+odometry": lambda: ConstantVelocityKalman(CV_CONFIG),
+        "cv": lambda: ConstantVelocityKalman(replace(cv, use_odometry=False)),
+        "cv+odometry": lambda: ConstantVelocityKalman(cv),
     }
     for name, make in makers.items():
         d_est, h_est = np.full(len(t), np.nan), np.full(len(t), np.nan)
@@ -81,8 +80,7 @@ def main() -> int:
     ap.add_argument("--plot", type=Path, default=None, help="write a PNG of the errors (e.g. docs/img/filters.png)")
     ap.add_argument("--cv", nargs="*", default=[], metavar="FIELD=VALUE", help="CVKalmanConfig overrides")
     args = ap.parse_args()
-    global CV_CONFIG
-    CV_CONFIG = replace(CV_CONFIG, **{k: float(v) for k, v in (a.split("=", 1) for a in args.cv)})
+    cv = replace(CVKalmanConfig(), **{k: float(v) for k, v in (a.split("=", 1) for a in args.cv)})
     print("| scenario | seed | filter | distance RMS (cm) | distance lag (s) | heading RMS (deg) | heading lag (s) |")
     print("|---|---|---|---|---|---|---|")
     first = None
@@ -96,7 +94,7 @@ def main() -> int:
             inside = np.asarray(r.in_row, dtype=bool) & (t > t[0] + 1.0)
             td = np.where(inside, td, np.nan)
             th = np.where(inside, th, np.nan)
-            res = replay(r, d_des)
+            res = replay(r, d_des, cv)
             if first is None:
                 first = (sc, seed, t, td, th, res)
             for name in FILTERS:
