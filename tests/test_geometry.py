@@ -12,8 +12,17 @@ from scipy.spatial.transform import Rotation
 
 from vinerow.config import CameraMount
 from vinerow.errors import ConfigError, InputError
-from vinerow.geometry import Transform, check_positive, transform_plane, wall_from_plane, wrap_angle
-from vinerow.records import Plane
+from vinerow.geometry import (
+    Transform,
+    check_positive,
+    lateral_step,
+    pose_delta,
+    pose_step,
+    transform_plane,
+    wall_from_plane,
+    wrap_angle,
+)
+from vinerow.records import Plane, Pose2D
 
 quaternions = st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 4).filter(
     lambda q: math.sqrt(sum(v * v for v in q)) > 0.1
@@ -206,3 +215,44 @@ def test_wall_distance_of_a_nearly_horizontal_plane_is_the_perpendicular_one() -
     n_cam = mount.inverse().apply_vector(n_up_base)  # toward the camera (it is above the ground)
     w = wall_from_plane(Plane(normal=n_cam, offset_m=0.7, inliers=100, points=100, rms_m=0.0), mount, 0.0)
     assert w.distance_m == pytest.approx(0.0, abs=1e-9)  # base_link's origin lies on the ground plane
+
+
+# --- planar pose differences --------------------------------------------------------------------
+
+
+def test_pose_delta_known_answers() -> None:
+    """Straight ahead, a pure crab to the left, and a quarter arc of radius 1 m."""
+    assert pose_delta(Pose2D(1.0, 2.0, 0.0), Pose2D(1.5, 2.0, 0.0)) == pytest.approx((0.5, 0.0, 0.0))
+    f, left, dyaw = pose_delta(Pose2D(0.0, 0.0, math.pi / 2), Pose2D(-0.2, 0.0, math.pi / 2))
+    assert (f, left, dyaw) == pytest.approx((0.0, 0.2, 0.0), abs=1e-12)  # facing +y, moved to -x: to its left
+    f, left, dyaw = pose_delta(Pose2D(0.0, 0.0, 0.0), Pose2D(1.0, 1.0, math.pi / 2))  # arc, centre (0, 1)
+    assert dyaw == pytest.approx(math.pi / 2)
+    assert f == pytest.approx(math.sqrt(2.0))  # the chord, along the mid-arc heading
+    assert left == pytest.approx(0.0, abs=1e-12)
+
+
+def test_pose_delta_wraps_the_yaw_change() -> None:
+    _, _, dyaw = pose_delta(Pose2D(0.0, 0.0, math.pi - 0.01), Pose2D(0.0, 0.0, -math.pi + 0.01))
+    assert dyaw == pytest.approx(0.02)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-50, 50), st.floats(-50, 50), st.floats(-4, 4), st.floats(-1, 1), st.floats(-1, 1),
+       st.floats(-1, 1))
+def test_pose_delta_round_trip_and_agrees_with_pose_step(x, y, yaw, f, left, dyaw) -> None:
+    """Rebuilding the new pose from (forward, left, dyaw) gives it back; its length is pose_step's distance."""
+    prev = Pose2D(x, y, yaw)
+    ym = yaw + 0.5 * dyaw
+    now = Pose2D(x + f * math.cos(ym) - left * math.sin(ym), y + f * math.sin(ym) + left * math.cos(ym), yaw + dyaw)
+    f2, left2, dyaw2 = pose_delta(prev, now)
+    assert (f2, left2, dyaw2) == pytest.approx((f, left, dyaw), abs=1e-9)
+    ds, dyaw3 = pose_step(prev, now)
+    assert ds == pytest.approx(math.hypot(f2, left2), abs=1e-9)
+    assert dyaw3 == pytest.approx(dyaw2, abs=1e-12)
+
+
+def test_lateral_step_known_answers() -> None:
+    assert lateral_step(1.0, 0.0, 0.0) == 0.0  # parallel to the line: no change
+    assert lateral_step(1.0, 0.0, math.radians(30.0)) == pytest.approx(0.5)  # turned away from it
+    assert lateral_step(0.0, 0.1, 0.0) == pytest.approx(0.1)  # slid to the left, away from a line on the right
+    assert lateral_step(0.0, 0.1, math.pi / 2) == pytest.approx(0.0, abs=1e-12)  # square to it: along it

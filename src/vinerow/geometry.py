@@ -96,6 +96,34 @@ def pose_step(prev: Pose2D, now: Pose2D) -> tuple[float, float]:
             math.remainder(now.yaw_rad - prev.yaw_rad, math.tau))
 
 
+def pose_delta(prev: Pose2D, now: Pose2D) -> tuple[float, float, float]:
+    """The move from one planar pose to the next in the robot's own frame: ``(forward_m, left_m, dyaw_rad)``.
+
+    The displacement is expressed in the frame turned by half the yaw change
+    (the mid-point rule, exact for a constant-curvature arc's chord):
+    ``forward = cos(yaw_m) dx + sin(yaw_m) dy``, ``left = -sin(yaw_m) dx + cos(yaw_m) dy`` with
+    ``yaw_m = yaw_prev + dyaw / 2``.  ``left`` is not zero for a robot that
+    crabs or whose base_link is not on the rear axle of a front-steered
+    chassis (the 4WS robot in 2wd mode slides its centre sideways into every
+    turn); :func:`pose_step` drops it.
+    """
+    dyaw = math.remainder(now.yaw_rad - prev.yaw_rad, math.tau)
+    yaw_m = prev.yaw_rad + 0.5 * dyaw
+    dx, dy = now.x_m - prev.x_m, now.y_m - prev.y_m
+    c, s = math.cos(yaw_m), math.sin(yaw_m)
+    return c * dx + s * dy, -s * dx + c * dy, dyaw
+
+
+def lateral_step(forward_m: float, left_m: float, psi_mid_rad: float) -> float:
+    """How far a body-frame move ``(forward, left)`` takes the robot away from a straight line to its right.
+
+    ``psi_mid`` is the robot's yaw relative to the line (positive: turned to the left, away from a line on
+    the right) over the move: ``forward · sin(psi) + left · cos(psi)``.  For a line on the left the change
+    of distance is the negative of this.
+    """
+    return forward_m * math.sin(psi_mid_rad) + left_m * math.cos(psi_mid_rad)
+
+
 def transform_plane(plane_normal: ArrayLike, plane_offset: float, a_to_b: Transform) -> tuple[FloatArray, float]:
     """Express the plane ``n . p_a + d = 0`` in frame b: returns ``(n_b, d_b)``.
 

@@ -61,6 +61,9 @@ class PipelineConfig:
     # a plane whose inliers cover less than this fraction of the view along the row is "no measurement"
     # (the edge of a gap: part of the face plus the end face behind it; docs/control.md, "Gaps"); None: off
     min_coverage: float | None = 0.75
+    # the same while the mission enters a row side (Mission.entering): the face's start fills only part of the view
+    # for the first ~0.3 m, and a map line that is off by a few cm must be corrected before the robot reaches it
+    entry_min_coverage: float | None = 0.25
     # threshold_m is replaced by plane.threshold_m and up_camera by the mount's vertical
     quality: QualityConfig = field(default_factory=QualityConfig)
 
@@ -75,9 +78,11 @@ class PipelineConfig:
             raise ConfigError(f"PipelineConfig.min_inliers must be an integer >= 3, got {self.min_inliers!r}")
         if not 0 < self.max_wall_tilt_deg <= 90:
             raise ConfigError(f"PipelineConfig.max_wall_tilt_deg must be in (0, 90], got {self.max_wall_tilt_deg!r}")
-        if self.min_coverage is not None and not (isinstance(self.min_coverage, (int, float))
-                                                  and 0.0 <= self.min_coverage <= 1.0):
-            raise ConfigError(f"PipelineConfig.min_coverage must be in [0, 1] or None, got {self.min_coverage!r}")
+        for name in ("min_coverage", "entry_min_coverage"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                                          and 0.0 <= value <= 1.0):
+                raise ConfigError(f"PipelineConfig.{name} must be in [0, 1] or None, got {value!r}")
         for name, kind in (("quality", QualityConfig), ("plane", PlaneConfig), ("mount", CameraMount),
                            ("thesis_filter", ThesisKalmanConfig),
                            ("cv_filter", CVKalmanConfig), ("thesis_controller", ThesisControllerConfig),
@@ -174,6 +179,9 @@ class RowPipeline:
             return None, None, f"{type(exc).__name__}: {exc}"
         wall, error = self._wall(plane, stamp_s)
         min_cov = self.config.min_coverage
+        if min_cov is not None and isinstance(self.controller, Mission) and self.controller.entering:
+            entry = self.config.entry_min_coverage
+            min_cov = min_cov if entry is None else min(min_cov, entry)
         if wall is not None and min_cov is not None:
             q = plane_quality(points, plane, self.config.plane.crop, self._quality)
             self.last_coverage = q.coverage

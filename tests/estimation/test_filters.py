@@ -309,7 +309,7 @@ def test_motion_input_known_answers(side: str, sign: float) -> None:
     """Drive 0.2 m at 30 deg to the wall line while turning 4 deg: theta + 4, d + s 0.2 sin 32 deg."""
     x = np.array([0.0, 30.0, 0.0, 0.6])
     p = np.diag([1.0, 0.25, 0.01, 1e-4])
-    x2, p2 = motion_input(x, p, 0.2, 4.0, sign, q_yaw_deg2=0.01, q_lateral_m2=1e-6)
+    x2, p2 = motion_input(x, p, 0.2, 0.0, 4.0, sign, q_yaw_deg2=0.01, q_lateral_m2=1e-6)
     assert x2[1] == pytest.approx(34.0)
     assert x2[3] == pytest.approx(0.6 + sign * 0.2 * math.sin(math.radians(32.0)))
     g = sign * 0.2 * math.cos(math.radians(32.0)) * math.pi / 180.0
@@ -320,12 +320,48 @@ def test_motion_input_known_answers(side: str, sign: float) -> None:
     assert x[1] == 30.0  # the input is not modified
 
 
+@pytest.mark.parametrize(("side", "sign"), [("right", 1.0), ("left", -1.0)])
+def test_motion_input_counts_the_sideways_slide(side: str, sign: float) -> None:
+    """A crab step of 0.1 m to the left, square to a wall on the right, moves it 0.1 m away (nearer on the left)."""
+    x = np.array([0.0, 0.0, 0.0, 0.6])
+    p = np.diag([1.0, 0.25, 0.01, 1e-4])
+    x2, p2 = motion_input(x, p, 0.0, 0.1, 0.0, sign, q_yaw_deg2=0.0, q_lateral_m2=0.0)
+    assert x2[3] == pytest.approx(0.6 + sign * 0.1)
+    # at 30 deg to the wall, forward 0.2 and left 0.05: the move's component along the wall normal
+    x = np.array([0.0, 30.0, 0.0, 0.6])
+    x3, p3 = motion_input(x, p, 0.2, 0.05, 0.0, sign, q_yaw_deg2=0.0, q_lateral_m2=0.0)
+    psi = math.radians(30.0)
+    assert x3[3] == pytest.approx(0.6 + sign * (0.2 * math.sin(psi) + 0.05 * math.cos(psi)))
+    g = sign * (0.2 * math.cos(psi) - 0.05 * math.sin(psi)) * math.pi / 180.0  # d(d)/d(theta), theta in degrees
+    assert p3[1, 3] == pytest.approx(g * 0.25)
+    eps = 1e-4  # the Jacobian against a finite difference of the state update
+    xe = x.copy()
+    xe[1] += eps
+    xe3, _ = motion_input(xe, p, 0.2, 0.05, 0.0, sign, q_yaw_deg2=0.0, q_lateral_m2=0.0)
+    assert (xe3[3] - x3[3]) / eps == pytest.approx(g, rel=1e-5)
+
+
+def test_cv_with_odometry_follows_a_crabbing_robot() -> None:
+    """The robot slides sideways away from the wall at 5 cm/s with no rotation; odometry says so."""
+    kf = ConstantVelocityKalman(CVKalmanConfig())
+    for k in range(91):
+        t = k / 30.0
+        d = 0.6 + 0.05 * t
+        e = kf.update(wall(d, 0.0), t, odom=Pose2D(0.0, 0.05 * t, 0.0))
+    assert e.distance_m == pytest.approx(0.6 + 0.05 * 3.0, abs=5e-4)
+    # then 1 s without a plane: the prediction moves with the robot
+    for k in range(91, 121):
+        t = k / 30.0
+        e = kf.update(None, t, odom=Pose2D(0.0, 0.05 * t, 0.0))
+    assert e.distance_m == pytest.approx(0.6 + 0.05 * 4.0, abs=2e-3)
+
+
 def _turning_robot(rng: np.random.Generator, n: int = 900, rate_hz: float = 30.0):
     """A robot at 0.5 m/s weaving (yaw +-3 deg, 6 s period) along a straight wall on its right, noisy planes."""
     t = np.arange(n) / rate_hz
     yaw = np.radians(3.0) * np.sin(2 * math.pi * t / 6.0)
     x = np.zeros(n)
-    lateral = np.zeros(n)  # distance to the wall minus 0.6, driven by the yaw
+    lateral = np.zeros(n)  # distance to the wall (on the right, at y = -0.6) minus 0.6, driven by the yaw: y = lateral
     for k in range(1, n):
         dt = t[k] - t[k - 1]
         x[k] = x[k - 1] + 0.5 * math.cos(yaw[k - 1]) * dt
@@ -334,7 +370,7 @@ def _turning_robot(rng: np.random.Generator, n: int = 900, rate_hz: float = 30.0
     h_true = np.degrees(yaw)
     d_meas = d_true + rng.normal(0.0, 0.005, n)
     h_meas = h_true + rng.normal(0.0, 1.0, n)
-    poses = [Pose2D(float(x[k]), float(-lateral[k]), float(yaw[k])) for k in range(n)]
+    poses = [Pose2D(float(x[k]), float(lateral[k]), float(yaw[k])) for k in range(n)]
     return t, d_true, h_true, d_meas, h_meas, poses
 
 

@@ -246,7 +246,7 @@ class TurnConfig:
     lookahead_m: float = 0.7  # pure pursuit look-ahead distance (and the nearest-sample search window)
     # the path ends this far before the next side's start (in the headland): a straight lead-in on which the robot
     # settles after the last arc (0.5 m left it 8-12 deg and 0.1 m off at the hand-over in the block scenario)
-    entry_length_m: float = 1.5
+    entry_length_m: float = 2.0
     handover_m: float = 0.3  # hand over to tracking when this close to the path end and the face is seen
     handover_heading_deg: float = 15.0  # ... and the seen face is within this angle (not a row end or a post)
     handover_distance_m: float = 0.4  # ... and within this of the set distance
@@ -454,10 +454,15 @@ class MissionConfig:
     # the measurement over this much travel (the face wiggles about the mapped line by up to ~0.1 m on 4-28 m
     # wavelengths; odometry drifts by ~5 mm per metre); None: off
     anchor_length_m: float | None = 10.0
+    # entering a side, the face fills the camera's view only after the robot has driven ~0.3 m along it; partial
+    # planes (the pipeline's entry_min_coverage) are accepted before that and over this much of the side, so the
+    # robot measures the face, and corrects a map line that is off, before it reaches it (docs/control.md)
+    entry_zone_m: float = 1.0
 
     def __post_init__(self) -> None:
         if self.anchor_length_m is not None:
             _finite_positive(self.anchor_length_m, "MissionConfig.anchor_length_m")
+        _finite_positive(self.entry_zone_m, "MissionConfig.entry_zone_m")
         if not isinstance(self.sides, tuple) or not self.sides or not all(isinstance(s, RowSide) for s in self.sides):
             raise ConfigError("MissionConfig.sides must be a non-empty tuple of RowSide")
         for s in self.sides:
@@ -518,6 +523,20 @@ class Mission:
         # map_from_odom correction (rotation, translation): pose_map = R(theta) p_odom + t, yaw_map = yaw + theta
         self._corr_theta = 0.0
         self._corr_t = np.zeros(2)
+
+    @property
+    def entering(self) -> bool:
+        """True while the robot enters a side: in phase ``enter``, or in ``follow`` within ``entry_zone_m`` of its start.
+
+        The pipeline then accepts planes that cover only part of the camera's view (the face's first metre).
+        """
+        if self.phase == "enter":
+            return True
+        side = self.side
+        if self.phase != "follow" or side is None or self._prev_pose is None:
+            return False
+        pose = self.to_map(self._prev_pose)
+        return side.progress_m(pose.x_m, pose.y_m) < self.config.entry_zone_m
 
     @property
     def correction(self) -> Pose2D:

@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 from vinerow.control.output import ControlOutput
 from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, obstacle_danger
 from vinerow.errors import ConfigError, InputError
-from vinerow.geometry import pose_step
+from vinerow.geometry import lateral_step, pose_delta
 from vinerow.records import STOP_COMMAND, WALL_SIDES, Decision, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
 
 STEERING_MODES = ("2wd", "4wd")
@@ -227,14 +227,14 @@ class TrackingController:
             if prev is None:
                 self._yaw_int_rad = odom.yaw_rad
                 return
-            ds, dyaw = pose_step(prev, odom)
+            forward, left, dyaw = pose_delta(prev, odom)  # left: the chassis' sideways slide (2wd turns)
             self._yaw_int_rad += dyaw
             if self._have_state:
-                self.e_m += ds * math.sin(self.psi_rad + 0.5 * dyaw)
+                self.e_m += lateral_step(forward, left, self.psi_rad + 0.5 * dyaw)
                 self.psi_rad += dyaw
             if self._anchor is not None:
                 ae, apsi = self._anchor
-                self._anchor = (ae + ds * math.sin(apsi + 0.5 * dyaw), apsi + dyaw)
+                self._anchor = (ae + lateral_step(forward, left, apsi + 0.5 * dyaw), apsi + dyaw)
             return
         if dt <= 0:
             return

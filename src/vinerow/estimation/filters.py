@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vinerow.errors import ConfigError, EstimationError
-from vinerow.geometry import pose_step
+from vinerow.geometry import lateral_step, pose_delta
 from vinerow.records import WALL_SIDES, FloatArray, Pose2D, RowEstimate, WallMeasurement
 
 DISTANCE_SOURCES = ("perpendicular", "thesis")
@@ -136,30 +136,36 @@ def cv_process_noise(dt_s: float, q_heading: float, q_distance: float) -> FloatA
 
 
 def motion_input(
-    x: FloatArray, p: FloatArray, ds_m: float, dyaw_deg: float, side_sign: float, q_yaw_deg2: float,
-    q_lateral_m2: float
+    x: FloatArray, p: FloatArray, forward_m: float, left_m: float, dyaw_deg: float, side_sign: float,
+    q_yaw_deg2: float, q_lateral_m2: float
 ) -> tuple[FloatArray, FloatArray]:
     """The robot's own motion between two frames (odometry) as a known input to the prediction.
 
-    With ``ds`` the distance driven and ``Δyaw`` the robot's rotation, the
-    yaw relative to the wall and the distance move by (a straight wall
+    With ``(forward, left)`` the move in the robot's frame (:func:`vinerow.geometry.pose_delta`) and
+    ``Δyaw`` its rotation, the yaw relative to the wall and the distance move by (a straight wall
     locally; its bending is the rate states' business)::
 
         θ⁺ = θ + Δyaw
-        d⁺ = d + s · ds · sin(θ + Δyaw / 2)          s = +1 wall on the right, -1 on the left
-        P⁺ = G P Gᵀ + diag(0, q_yaw ds, 0, q_lat ds),  G = ∂f/∂x = I + s · ds · cos(θ_mid) · (π/180) e_d e_θᵀ
+        d⁺ = d + s · (forward · sin θ_m + left · cos θ_m),   θ_m = θ + Δyaw / 2
+             s = +1 wall on the right, -1 on the left
+        P⁺ = G P Gᵀ + diag(0, q_yaw ds, 0, q_lat ds),   ds = |(forward, left)|
+        G = ∂f/∂x = I + s · (forward · cos θ_m − left · sin θ_m) · (π/180) e_d e_θᵀ
 
     (an extended-Kalman prediction; ``θ`` in degrees, ``d`` in metres, thesis
-    state order).  ``q_yaw`` and ``q_lat`` are the odometry's random-walk
-    noise per metre driven.
+    state order).  The ``left`` term is the chassis sliding sideways: the
+    4WS robot's centre does in 2wd mode on every turn (about 3-8 % of the
+    forward motion in the simulator's tracking runs), and leaving it out made
+    the odometry prediction of the distance worse than no prediction.
+    ``q_yaw`` and ``q_lat`` are the odometry's random-walk noise per metre driven.
     """
     x = x.copy()
     psi_mid = math.radians(float(x[I_HEADING]) + 0.5 * dyaw_deg)
     g = np.eye(4)
-    g[I_DISTANCE, I_HEADING] = side_sign * ds_m * math.cos(psi_mid) * math.pi / 180.0
+    g[I_DISTANCE, I_HEADING] = side_sign * (forward_m * math.cos(psi_mid) - left_m * math.sin(psi_mid)) * math.pi / 180.0
     x[I_HEADING] += dyaw_deg
-    x[I_DISTANCE] += side_sign * ds_m * math.sin(psi_mid)
+    x[I_DISTANCE] += side_sign * lateral_step(forward_m, left_m, psi_mid)
     p = g @ p @ g.T
+    ds_m = math.hypot(forward_m, left_m)
     p[I_HEADING, I_HEADING] += q_yaw_deg2 * ds_m
     p[I_DISTANCE, I_DISTANCE] += q_lateral_m2 * ds_m
     return x, p
@@ -296,15 +302,18 @@ class CVKalmanConfig:
     # with odometry (update(..., odom=pose)) the robot's own motion is a known input and the process noise is
     # only the wall's: its bending as the robot drives along it (the face's offset varies on >= 4 m wavelengths)
     wall_heading_accel_noise_degps2: float = 0.4  # sigma_a of the wall's direction, seen at the driving speed
-    wall_distance_accel_noise_mps2: float = 0.003  # sigma_a of the wall's lateral position
+    wall_distance_accel_noise_mps2: float = 0.001  # sigma_a of the wall's lateral position
     odometry_yaw_noise_deg: float = 0.05  # odometry yaw error per step of one metre, random walk (per √m)
     odometry_distance_noise_m: float = 0.002  # lateral error from odometry per √m driven
     wall_side: str = "right"  # which side the followed wall is on: the sign of ds · sin(psi) on the distance
     use_odometry: bool = True  # False: ignore the odom argument of update (the robot's motion is process noise)
     heading_noise_deg: float = 1.3  # measurement sigma of the plane's heading (simulated D435 at 0.3 m: 1.28 deg)
-    # measurement sigma of the plane's distance: simulated canopy, at the camera's height (geometry.wall_from_plane)
-    # 0.36-0.41 cm; it was 2.6 cm as the perpendicular distance from base_link's origin (the fit's tilt x 0.7 m)
-    distance_noise_m: float = 0.004
+    # measurement sigma of the plane's distance, as white noise: the simulated canopy's error at the camera's
+    # height (geometry.wall_from_plane) is 0.36-0.41 cm frame to frame, but about half of it is correlated over
+    # 0.3-0.5 m of travel (successive plane windows overlap), which averages down like white noise of about
+    # twice that sigma (docs/control.md, "Correlated distance noise"); it was 2.6 cm as the perpendicular
+    # distance from base_link's origin (the fit's tilt x 0.7 m)
+    distance_noise_m: float = 0.006
     initial_heading_rate_sigma_degps: float = 10.0  # prior on the rates at (re)initialisation
     initial_distance_rate_sigma_mps: float = 0.3
     gate_probability: float = 0.9999  # chi-square gate, 2 dof: reject innovations beyond this quantile
@@ -419,7 +428,7 @@ class ConstantVelocityKalman:
         )
         self._initialized = True
 
-    def _predict(self, dt: float, motion: tuple[float, float] | None) -> tuple[FloatArray, FloatArray]:
+    def _predict(self, dt: float, motion: tuple[float, float, float] | None) -> tuple[FloatArray, FloatArray]:
         c = self.config
         x, p = self.x, self.p
         if motion is None:
@@ -432,12 +441,12 @@ class ConstantVelocityKalman:
             for _ in range(steps):
                 x, p = kf_predict(x, p, cv_transition(h), cv_process_noise(h, q_h, q_d))
         if motion is not None:
-            x, p = motion_input(x, p, motion[0], motion[1], c.side_sign, c.odometry_yaw_noise_deg**2,
+            x, p = motion_input(x, p, motion[0], motion[1], motion[2], c.side_sign, c.odometry_yaw_noise_deg**2,
                                 c.odometry_distance_noise_m**2)
         return x, p
 
-    def _motion(self, odom: Pose2D | None) -> tuple[float, float] | None:
-        """(ds_m, dyaw_deg) since the last pose, or None (no odometry now or before)."""
+    def _motion(self, odom: Pose2D | None) -> tuple[float, float, float] | None:
+        """(forward_m, left_m, dyaw_deg) since the last pose, or None (no odometry now or before)."""
         if odom is None or not self.config.use_odometry:
             self._odom = None
             return None
@@ -449,8 +458,8 @@ class ConstantVelocityKalman:
         prev, self._odom = self._odom, odom
         if prev is None:
             return None
-        ds, dyaw = pose_step(prev, odom)
-        return ds, math.degrees(dyaw)
+        forward, left, dyaw = pose_delta(prev, odom)
+        return forward, left, math.degrees(dyaw)
 
     def update(self, measurement: WallMeasurement | None, stamp_s: float,
                odom: Pose2D | None = None) -> RowEstimate:
