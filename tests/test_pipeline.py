@@ -9,7 +9,7 @@ import pytest
 
 from support import wall
 from vinerow.config import CameraMount
-from vinerow.control.rows import MissionConfig, RowSide
+from vinerow.control.rows import Mission, MissionConfig, RowSide
 from vinerow.control.safety import SafetyConfig
 from vinerow.control.tracking import TrackingConfig
 from vinerow.errors import ConfigError, InputError
@@ -238,6 +238,34 @@ def test_a_partial_plane_at_a_gap_edge_is_no_measurement() -> None:
         PipelineConfig(min_coverage=1.5)
     with pytest.raises(ConfigError):
         PipelineConfig(quality="q")  # type: ignore[arg-type]
+
+
+def test_entering_a_side_the_mission_takes_the_face_start_in_a_partial_plane() -> None:
+    """0.1 m before the face starts, the face fills ~40 % of the view: a measurement while entering, not later."""
+    pose = Pose2D(-0.1, 0.0, 0.0)
+    cloud = canopy_cloud(pose, [(0.0, 10.0)])
+    mission = MissionConfig(sides=(RowSide((0.0, CANOPY_Y_M[1]), (10.0, CANOPY_Y_M[1])),))
+    pipe = RowPipeline(PipelineConfig(filter="cv", controller="mission", mission=mission))
+    assert isinstance(pipe.controller, Mission)
+    assert pipe.controller.entering  # a mission starts by entering its first side
+    res = pipe.process_cloud(cloud, 0.0, pose=pose)
+    assert res.coverage is not None
+    assert 0.25 < res.coverage < 0.75
+    assert res.wall is not None
+    assert res.wall.distance_m == pytest.approx(0.6, abs=0.01)
+    assert res.phase == "follow"  # the face seen: following from here on
+    # the same frame for the tracking controller (no mission, nothing to enter) is a partial plane
+    track = RowPipeline(PipelineConfig(filter="cv", controller="tracking")).process_cloud(cloud, 0.0, pose=pose)
+    assert track.wall is None
+    assert "partial plane" in track.error
+    # and so it is for the mission with the entry threshold switched off
+    off = RowPipeline(PipelineConfig(filter="cv", controller="mission", mission=mission, entry_min_coverage=None))
+    res = off.process_cloud(cloud, 0.0, pose=pose)
+    assert res.wall is None
+    assert "partial plane" in res.error
+    for bad in (-0.1, 1.5, math.nan, True):
+        with pytest.raises(ConfigError):
+            PipelineConfig(entry_min_coverage=bad)  # type: ignore[arg-type]
 
 
 def test_the_pipeline_crosses_a_3_m_gap_without_stopping(rng: np.random.Generator) -> None:

@@ -222,6 +222,25 @@ def test_mission_config_checks() -> None:
         m.step(None, None, Pose2D(math.nan, 0, 0), 2.0)
 
 
+def test_mission_is_entering_until_it_is_entry_zone_m_into_the_side() -> None:
+    side = RowSide((0.0, FACE_A), (ROW_LEN, FACE_A))
+    mission = Mission(MissionConfig(sides=(side,), entry_zone_m=1.0))
+    assert mission.phase == "enter"
+    assert mission.entering
+    seen = wall(0.6, 0.0, 0.0)
+    mission.step(None, seen, Pose2D(0.2, FACE_A + 0.6, 0.0), 0.0)
+    assert mission.phase == "follow"
+    assert mission.entering  # 0.2 m into the side
+    mission.step(None, seen, Pose2D(0.9, FACE_A + 0.6, 0.0), 1.0)
+    assert mission.entering
+    mission.step(None, seen, Pose2D(1.1, FACE_A + 0.6, 0.0), 2.0)
+    assert not mission.entering  # past the entry zone: partial planes are row ends and gap edges again
+    with pytest.raises(ConfigError):
+        MissionConfig(sides=(side,), entry_zone_m=0.0)
+    with pytest.raises(ConfigError):
+        MissionConfig(sides=(side,), entry_zone_m=math.inf)
+
+
 def test_mission_stops_when_the_next_side_is_never_seen(rng: np.random.Generator) -> None:
     sides = (RowSide((0.0, FACE_A), (ROW_LEN, FACE_A)),)
     mission = Mission(MissionConfig(sides=sides))

@@ -238,6 +238,17 @@ def test_dead_reckoning_uses_odometry_when_given() -> None:
         ctl.step(None, None, 2.0, odom=(0.0, 0.0, 0.0))  # type: ignore[arg-type]
 
 
+def test_dead_reckoning_counts_the_chassis_sliding_sideways() -> None:
+    """Blind, the robot crabs 5 cm to the left (away from the wall on the right) without turning: e grows 5 cm."""
+    ctl = TrackingController(TrackingConfig())
+    ctl.step(None, wall(0.6, 0.0), 0.0, odom=Pose2D(0.0, 0.0, 0.0))
+    for k in range(1, 11):
+        s = k / 30
+        ctl.step(None, None, s, odom=Pose2D(0.3 * s, 0.15 * s, 0.0))
+    assert ctl.e_m == pytest.approx(0.05, abs=1e-9)
+    assert ctl.psi_rad == pytest.approx(0.0, abs=1e-12)
+
+
 def test_a_gap_starts_from_the_averaged_heading_not_the_last_plane() -> None:
     """Planes at 0 deg for 2 m, then one at +4 deg just before the gap: dead reckoning starts near 0 deg."""
     ctl = TrackingController(TrackingConfig())

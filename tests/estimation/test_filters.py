@@ -325,7 +325,7 @@ def test_motion_input_counts_the_sideways_slide(side: str, sign: float) -> None:
     """A crab step of 0.1 m to the left, square to a wall on the right, moves it 0.1 m away (nearer on the left)."""
     x = np.array([0.0, 0.0, 0.0, 0.6])
     p = np.diag([1.0, 0.25, 0.01, 1e-4])
-    x2, p2 = motion_input(x, p, 0.0, 0.1, 0.0, sign, q_yaw_deg2=0.0, q_lateral_m2=0.0)
+    x2, _ = motion_input(x, p, 0.0, 0.1, 0.0, sign, q_yaw_deg2=0.0, q_lateral_m2=0.0)
     assert x2[3] == pytest.approx(0.6 + sign * 0.1)
     # at 30 deg to the wall, forward 0.2 and left 0.05: the move's component along the wall normal
     x = np.array([0.0, 30.0, 0.0, 0.6])

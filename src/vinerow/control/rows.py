@@ -526,7 +526,7 @@ class Mission:
 
     @property
     def entering(self) -> bool:
-        """True while the robot enters a side: in phase ``enter``, or in ``follow`` within ``entry_zone_m`` of its start.
+        """True while the robot enters a side: phase ``enter``, or ``follow`` within ``entry_zone_m`` of its start.
 
         The pipeline then accepts planes that cover only part of the camera's view (the face's first metre).
         """

@@ -161,7 +161,8 @@ def motion_input(
     x = x.copy()
     psi_mid = math.radians(float(x[I_HEADING]) + 0.5 * dyaw_deg)
     g = np.eye(4)
-    g[I_DISTANCE, I_HEADING] = side_sign * (forward_m * math.cos(psi_mid) - left_m * math.sin(psi_mid)) * math.pi / 180.0
+    dd_dpsi = side_sign * (forward_m * math.cos(psi_mid) - left_m * math.sin(psi_mid))  # per radian
+    g[I_DISTANCE, I_HEADING] = dd_dpsi * math.pi / 180.0
     x[I_HEADING] += dyaw_deg
     x[I_DISTANCE] += side_sign * lateral_step(forward_m, left_m, psi_mid)
     p = g @ p @ g.T
