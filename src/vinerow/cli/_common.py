@@ -66,6 +66,18 @@ def print_json(obj: Any) -> None:
     sys.stdout.write("\n")
 
 
+def _probe_write(folder: Path) -> None:
+    """Create and delete a file in ``folder`` (os.access says yes to root and on read-only mounts); OSError if not."""
+    fd, probe = tempfile.mkstemp(prefix=".vinerow-probe-", dir=folder)
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _refuse_file(path: Path, flag: str) -> None:
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{flag} {path} exists and is not a folder")
+
+
 def ensure_out_dir(path: Path, flag: str = "--out") -> Path:
     """Create an output folder and check that a file can be written in it.
 
@@ -74,14 +86,10 @@ def ensure_out_dir(path: Path, flag: str = "--out") -> Path:
     on a read-only file system, /proc, ...) or a folder that refuses a file
     raise :class:`InputError` with one line naming the flag.
     """
-    if path.exists() and not path.is_dir():
-        raise InputError(f"{flag} {path} exists and is not a folder")
+    _refuse_file(path, flag)
     try:
         path.mkdir(parents=True, exist_ok=True)
-        # os.access is no use as root or on read-only mounts: try a real file.
-        fd, probe = tempfile.mkstemp(prefix=".vinerow-probe-", dir=path)
-        os.close(fd)
-        os.unlink(probe)
+        _probe_write(path)
     except OSError as exc:
         raise InputError(f"{flag} {path}: cannot write there ({exc.strerror or exc})") from None
     return path
@@ -91,20 +99,16 @@ def check_out_dir(path: Path, flag: str = "--out") -> Path:
     """Check, BEFORE the work starts and without creating anything, that ``path`` can become an output folder.
 
     The path must be a folder or not exist yet; its nearest existing ancestor
-    must be a folder in which a file can be created (tried for real: os.access
-    says yes to root and on read-only mounts).  Raises :class:`InputError`.
+    must be a folder in which a file can be created (tried for real).  Raises :class:`InputError`.
     """
-    if path.exists() and not path.is_dir():
-        raise InputError(f"{flag} {path} exists and is not a folder")
+    _refuse_file(path, flag)
     probe_dir = path.absolute()
     while not probe_dir.exists():
         probe_dir = probe_dir.parent
     if not probe_dir.is_dir():
         raise InputError(f"{flag} {path}: {probe_dir} is not a folder")
     try:
-        fd, probe = tempfile.mkstemp(prefix=".vinerow-probe-", dir=probe_dir)
-        os.close(fd)
-        os.unlink(probe)
+        _probe_write(probe_dir)
     except OSError as exc:
         raise InputError(f"{flag} {path}: cannot write in {probe_dir} ({exc.strerror or exc})") from None
     return path
