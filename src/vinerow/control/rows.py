@@ -245,7 +245,8 @@ class TurnConfig:
     k_e_per_m: float = 1.0  # feedforward: lateral error -> reference heading
     lookahead_m: float = 0.7  # pure pursuit look-ahead distance (and the nearest-sample search window)
     # the path ends this far before the next side's start (in the headland): a straight lead-in on which the robot
-    # settles after the last arc (0.5 m left it 8-12 deg and 0.1 m off at the hand-over in the block scenario)
+    # settles after the last arc (0.5 m left it 8-12 deg and 0.1 m off at the hand-over in the block scenario; with
+    # 1.5 m a turn that ended 14 deg off still overshot the line by 0.10 m at the face's start, block seed 10)
     entry_length_m: float = 2.0
     handover_m: float = 0.3  # hand over to tracking when this close to the path end and the face is seen
     handover_heading_deg: float = 15.0  # ... and the seen face is within this angle (not a row end or a post)
