@@ -19,6 +19,11 @@ FloatArray = NDArray[np.float64]
 WALL_SIDES = ("right", "left")  # which side of the robot the followed wall is on (the camera looks there)
 
 
+def wall_side_sign(wall_side: str) -> float:
+    """+1 for a wall on the right, -1 on the left: the sign a move to the robot's left has on the distance to it."""
+    return 1.0 if wall_side == "right" else -1.0
+
+
 class SteeringMode(enum.StrEnum):
     """The four steering modes of the thesis robot (Appendix B.5); values are the state strings it publishes."""
 

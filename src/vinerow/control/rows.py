@@ -53,6 +53,7 @@ from vinerow.records import (
     RowEstimate,
     VelocityCommand,
     WallMeasurement,
+    wall_side_sign,
 )
 
 TWO_PI = 2.0 * math.pi
@@ -109,16 +110,25 @@ class RowSide:
         u = self.direction
         return math.atan2(u[1], u[0])
 
+    @property
+    def left(self) -> FloatArray:
+        """Unit normal of the face line, to the left of the driving direction."""
+        u = self.direction
+        return np.array([-u[1], u[0]])
+
     def line_point(self, s_m: float) -> FloatArray:
         """The point of the desired driving line at arc length ``s_m`` from the start (face offset inward)."""
-        u = self.direction
-        left = np.array([-u[1], u[0]])
-        sign = 1.0 if self.wall_side == "right" else -1.0  # face on the right: drive to its left
-        return np.asarray(self.start_m, dtype=np.float64) + s_m * u + sign * self.distance_m * left
+        # face on the right: drive to its left
+        offset = wall_side_sign(self.wall_side) * self.distance_m
+        return np.asarray(self.start_m, dtype=np.float64) + s_m * self.direction + offset * self.left
 
     def progress_m(self, x_m: float, y_m: float) -> float:
         """Arc length of a point's projection on the face line."""
         return float((np.array([x_m, y_m]) - np.asarray(self.start_m)) @ self.direction)
+
+    def offset_m(self, x_m: float, y_m: float) -> float:
+        """Signed distance of a point from the face line, positive to the left of the driving direction."""
+        return float((np.array([x_m, y_m]) - np.asarray(self.start_m)) @ self.left)
 
     def face_point(self, s_m: float) -> tuple[float, float]:
         p = np.asarray(self.start_m, dtype=np.float64) + s_m * self.direction
@@ -564,11 +574,10 @@ class Mission:
         alpha = min(1.0, moved_m / length)
         yaw_obs = side.heading_rad + math.radians(estimate.heading_deg)
         d_theta = alpha * math.remainder(yaw_obs - pose_map.yaw_rad, math.tau)
-        u = side.direction
-        left = np.array([-u[1], u[0]])
+        left = side.left
         p = np.array([pose_map.x_m, pose_map.y_m])
-        lat_pred = float((p - np.asarray(side.start_m, dtype=np.float64)) @ left)
-        lat_obs = estimate.distance_m if side.wall_side == "right" else -estimate.distance_m
+        lat_pred = side.offset_m(pose_map.x_m, pose_map.y_m)
+        lat_obs = wall_side_sign(side.wall_side) * estimate.distance_m
         d_lat = alpha * (lat_obs - lat_pred)
         c, sn = math.cos(d_theta), math.sin(d_theta)
         rot = np.array([[c, -sn], [sn, c]])

@@ -44,7 +44,16 @@ from vinerow.control.output import ControlOutput
 from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, obstacle_danger
 from vinerow.errors import ConfigError, InputError
 from vinerow.geometry import lateral_step, pose_delta
-from vinerow.records import STOP_COMMAND, WALL_SIDES, Decision, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
+from vinerow.records import (
+    STOP_COMMAND,
+    WALL_SIDES,
+    Decision,
+    Pose2D,
+    RowEstimate,
+    VelocityCommand,
+    WallMeasurement,
+    wall_side_sign,
+)
 
 STEERING_MODES = ("2wd", "4wd")
 
@@ -168,7 +177,7 @@ class TrackingConfig:
 
     @property
     def side_sign(self) -> float:
-        return 1.0 if self.wall_side == "right" else -1.0
+        return wall_side_sign(self.wall_side)
 
 
 class TrackingController:

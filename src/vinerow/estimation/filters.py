@@ -40,7 +40,7 @@ import numpy as np
 
 from vinerow.errors import ConfigError, EstimationError
 from vinerow.geometry import lateral_step, pose_delta
-from vinerow.records import WALL_SIDES, FloatArray, Pose2D, RowEstimate, WallMeasurement
+from vinerow.records import WALL_SIDES, FloatArray, Pose2D, RowEstimate, WallMeasurement, wall_side_sign
 
 DISTANCE_SOURCES = ("perpendicular", "thesis")
 
@@ -306,7 +306,7 @@ class CVKalmanConfig:
     wall_distance_accel_noise_mps2: float = 0.001  # sigma_a of the wall's lateral position
     odometry_yaw_noise_deg: float = 0.05  # odometry yaw error per step of one metre, random walk (per √m)
     odometry_distance_noise_m: float = 0.002  # lateral error from odometry per √m driven
-    wall_side: str = "right"  # which side the followed wall is on: the sign of ds · sin(psi) on the distance
+    wall_side: str = "right"  # which side the followed wall is on (side_sign: its sign on the distance)
     use_odometry: bool = True  # False: ignore the odom argument of update (the robot's motion is process noise)
     heading_noise_deg: float = 1.3  # measurement sigma of the plane's heading (simulated D435 at 0.3 m: 1.28 deg)
     # measurement sigma of the plane's distance, as white noise: the simulated canopy's error at the camera's
@@ -356,8 +356,8 @@ class CVKalmanConfig:
 
     @property
     def side_sign(self) -> float:
-        """+1 for a wall on the right, -1 on the left: the sign of ``ds · sin(psi)`` on the distance."""
-        return 1.0 if self.wall_side == "right" else -1.0
+        """+1 for a wall on the right, -1 on the left: the sign of the robot's lateral motion on the distance."""
+        return wall_side_sign(self.wall_side)
 
 
 class ConstantVelocityKalman:
