@@ -77,7 +77,8 @@ def test_row_side_coverage(world: World) -> None:
     out, lat, _ = row_side_metrics([face], [True], 0.6, t, x, y, np.zeros_like(x), [0] * len(x), ["follow"] * len(x))
     assert out[0]["coverage"] == pytest.approx(0.5, abs=0.02)
     assert out[0]["time_s"] == pytest.approx(20.0, abs=0.11)
-    assert len(lat) == len(x) - 0  # every sample is next to the face
+    assert len(lat) == len(x)  # one value per frame
+    assert np.isfinite(lat).all()  # every sample is next to the face
     none, _, _ = row_side_metrics([face], [True], 0.6, t, x, y, np.zeros_like(x), [None] * len(x),
                                   ["turn"] * len(x))
     assert none[0]["coverage"] == 0.0

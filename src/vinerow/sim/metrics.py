@@ -177,7 +177,11 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
                      x: FloatArray, y: FloatArray, yaw: FloatArray, side_index: Sequence[int | None],
                      phase: Sequence[str], tolerance_m: float = 0.1, bin_m: float = 0.1,
                      entry_m: float = ENTRY_M) -> tuple[list[dict[str, Any]], FloatArray, FloatArray]:
-    """Per row side of a mission: coverage, lateral RMS and time; and all in-row (lateral, heading) errors.
+    """Per row side of a mission: coverage, lateral RMS and time; and the (lateral, heading) error of every frame.
+
+    The two arrays have one value per frame: the error against the face of
+    the side the frame is on (phases ``enter`` / ``follow``), NaN for frames
+    on no side or beside the face's ends.
 
     Coverage is the fraction of the face's length (in ``bin_m`` bins along
     the row) next to which the robot drove, while on that side (phases
@@ -213,8 +217,8 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
     on_side = np.array([p in ("enter", "follow") for p in phase], dtype=bool)
     dt = np.diff(t, append=t[-1] if len(t) else 0.0)
     out = []
-    lat_all: list[FloatArray] = []
-    head_all: list[FloatArray] = []
+    lat = np.full(n, np.nan)
+    head = np.full(n, np.nan)
     for i, (face, fwd) in enumerate(zip(faces, forward, strict=True)):
         sel = (idx == i) & on_side
         length = float(face.s_m[-1])
@@ -229,8 +233,9 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
         bins = np.clip((err.along_m[ok] / bin_m).astype(int), 0, nbins - 1)
         covered = len(np.unique(bins))
         inside = err.inside
-        lat_all.append(err.lateral_m[inside])
-        head_all.append(err.heading_rad[inside])
+        frames = np.nonzero(sel)[0][inside]
+        lat[frames] = err.lateral_m[inside]
+        head[frames] = err.heading_rad[inside]
         entry = math.nan
         if inside.any():
             progress = err.along_m[inside] if fwd else length - err.along_m[inside]
@@ -247,8 +252,6 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
             "false_row_end": False,
             "row_end_located": False,
         })
-    lat = np.concatenate(lat_all) if lat_all else np.zeros(0)
-    head = np.concatenate(head_all) if head_all else np.zeros(0)
     return out, lat, head
 
 

@@ -31,7 +31,6 @@ from vinerow.errors import ConfigError
 from vinerow.sim.camera import CameraConfig
 from vinerow.sim.loop import LoopConfig, ProgressCallback, SimResult, run_closed_loop
 from vinerow.sim.metrics import (
-    face_errors,
     filter_errors,
     mark_row_ends,
     mission_summary,
@@ -272,18 +271,9 @@ def _mission_metrics(result: SimResult, world: World, pipeline: Any) -> None:
     stops = stop_events(result.t, result.decision, result.reason, result.extra["phase"], result.extra["row_side"])
     result.metrics.update(mission_summary(per_side, len(result.collisions), stops, result.end_reason))
     # over the whole block the errors are against each side's own face, not the first one
-    result.metrics.update(summarize_errors(lat, head))
-    d = world.spec.follow.distance_m
-    true_m = np.full(len(result.t), np.nan)
-    true_deg = np.full(len(result.t), np.nan)
-    idx = np.array([-1 if i is None else int(i) for i in result.extra["row_side"]])
-    on = np.array([p in ("enter", "follow") for p in result.extra["phase"]], dtype=bool)
-    for i, face in enumerate(faces):
-        sel = (idx == i) & on
-        if sel.any():
-            e = face_errors(face, result.x[sel], result.y[sel], result.yaw[sel], d, face.side == "left")
-            true_m[np.nonzero(sel)[0][e.inside]] = d + e.lateral_m[e.inside]
-            true_deg[np.nonzero(sel)[0][e.inside]] = np.degrees(e.heading_rad[e.inside])
+    beside = np.isfinite(lat)
+    result.metrics.update(summarize_errors(lat[beside], head[beside]))
+    true_m = world.spec.follow.distance_m + lat
     result.metrics.update(filter_errors(result.t, result.measured_distance_m, result.filtered_distance_m,
-                                        result.filtered_heading_deg, true_m, true_deg, np.isfinite(true_m)))
+                                        result.filtered_heading_deg, true_m, np.degrees(head), beside))
     result.metrics["followed_face"] = "all row sides"
