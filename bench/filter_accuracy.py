@@ -22,6 +22,7 @@ import numpy as np
 
 from vinerow.estimation.filters import ConstantVelocityKalman, CVKalmanConfig, ThesisKalman, ThesisKalmanConfig
 from vinerow.records import FloatArray, Pose2D, WallMeasurement
+from vinerow.sim.metrics import best_lag_s
 from vinerow.sim.scenarios import run_scenario
 
 FILTERS = ("raw", "thesis", "cv", "cv+odometry")
@@ -32,17 +33,7 @@ def _wall(d: float, h: float, s: float) -> WallMeasurement:
 
 
 def _lag_s(t: FloatArray, est: FloatArray, true: FloatArray, max_lag_s: float = 1.5) -> float:
-    dt = float(np.median(np.diff(t)))
-    best, best_k = math.inf, 0
-    for k in range(int(max_lag_s / dt) + 1):
-        a, b = est[k:], true[: len(true) - k]
-        ok = np.isfinite(a) & np.isfinite(b)
-        if ok.sum() < 30:
-            break
-        e = float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2)))
-        if e < best:
-            best, best_k = e, k
-    return best_k * dt
+    return best_lag_s(t, est, true, np.isfinite(est), np.isfinite(true), max_lag_s, min_samples=30)
 
 
 def replay(r, d_des: float, cv: CVKalmanConfig) -> dict[str, dict[str, FloatArray]]:
@@ -65,7 +56,7 @@ def replay(r, d_des: float, cv: CVKalmanConfig) -> dict[str, dict[str, FloatArra
                     d_est[i], h_est[i] = md[i], mh[i]
                 continue
             pose = Pose2D(float(r.x[i]), float(r.y[i]), float(r.yaw[i]))
-            e = kf.update(w, float(s), odom=pose) if isinstance(kf, ConstantVelocityKalman) else kf.update(w, float(s))
+            e = kf.update(w, float(s), odom=pose)  # the thesis filter takes the pose and ignores it
             d_est[i], h_est[i] = e.distance_m, e.heading_deg
         out[name] = {"d": d_est, "h": h_est}
     return out

@@ -100,6 +100,26 @@ def summarize_errors(lateral_m: FloatArray, heading_rad: FloatArray) -> dict[str
     }
 
 
+def best_lag_s(t_s: FloatArray, estimate: FloatArray, truth: FloatArray, estimate_ok: np.ndarray,
+               truth_ok: np.ndarray, max_lag_s: float, min_samples: int = 10) -> float:
+    """The delay ``tau`` in [0, max_lag_s] (whole frames) that minimises the RMS of ``estimate(t) - truth(t - tau)``.
+
+    Only samples where ``estimate_ok`` holds at ``t`` and ``truth_ok`` at ``t - tau`` count; the search stops
+    at the first delay with fewer than ``min_samples`` of them.  The frame time is the median step of ``t_s``.
+    """
+    dt = float(np.median(np.diff(t_s)))
+    n = len(truth)
+    best, best_lag = math.inf, 0.0
+    for k in range(int(max_lag_s / dt) + 1):
+        g = estimate_ok[k:] & truth_ok[: n - k]
+        if g.sum() < min_samples:
+            break
+        e = _rms(estimate[k:][g] - truth[: n - k][g])
+        if e < best:
+            best, best_lag = e, k * dt
+    return best_lag
+
+
 def filter_errors(t_s: FloatArray, measured_m: FloatArray, filtered_m: FloatArray, filtered_deg: FloatArray,
                   true_m: FloatArray, true_deg: FloatArray, mask: np.ndarray,
                   max_lag_s: float = 2.0) -> dict[str, float]:
@@ -122,18 +142,7 @@ def filter_errors(t_s: FloatArray, measured_m: FloatArray, filtered_m: FloatArra
         gh = good_f & np.isfinite(filtered_deg)
         out["filtered_heading_error_rms_deg"] = _rms(filtered_deg[gh] - true_deg[gh])
         if len(t_s) > 2:
-            dt = float(np.median(np.diff(t_s)))
-            best, best_lag = math.inf, 0.0
-            for k in range(int(max_lag_s / dt) + 1):
-                a = filtered_m[k:]
-                b = true_m[: len(true_m) - k]
-                g = good_f[k:] & m[: len(m) - k]
-                if g.sum() < 10:
-                    break
-                e = _rms(a[g] - b[g])
-                if e < best:
-                    best, best_lag = e, k * dt
-            out["filter_lag_s"] = round(best_lag, 3)
+            out["filter_lag_s"] = round(best_lag_s(t_s, filtered_m, true_m, good_f, m, max_lag_s), 3)
     return out
 
 
