@@ -11,6 +11,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "vinerow"
 # (and itself). Level-1 siblings do not import each other.
 LAYERS: dict[str, int] = {
     "errors": 0,
+    "checks": 0,
     "records": 0,
     "config": 0,
     "geometry": 0,
@@ -27,7 +28,7 @@ LAYERS: dict[str, int] = {
     "__main__": 7,
     "__init__": 0,
 }
-ZERO_ORDER = {"errors": 0, "records": 1, "config": 1, "geometry": 2}
+ZERO_ORDER = {"errors": 0, "checks": 1, "records": 1, "config": 1, "geometry": 2}
 ROS_MODULES = {"rospy", "roslib", "rosbag", "tf2_ros", "tf2_py", "genpy", "roslaunch", "rosgraph",
                "sensor_msgs", "std_msgs", "geometry_msgs", "nav_msgs", "tf"}
 
