@@ -48,27 +48,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def _plot(result: OdometryResult, path: Path) -> None:
-    import matplotlib
+    from vinerow.io.plots import figure_odometry  # matplotlib only when a plot is asked for
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 6))
-    ax.plot(result.path[:, 0], result.path[:, 1], "-", lw=1.2, label="odometry")
-    ax.plot(result.path[:1, 0], result.path[:1, 1], "go", label="start")
-    ax.plot(result.path[-1:, 0], result.path[-1:, 1], "rs", label="end")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best")
-    ax.set_title(f"wheel odometry ({result.lines} lines, {result.skipped} skipped)")
-    try:
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot write the plot {path}: {exc}") from None
-    finally:
-        plt.close(fig)
+    figure_odometry(result, path)
 
 
 def run(args: argparse.Namespace) -> int:

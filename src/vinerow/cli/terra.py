@@ -139,41 +139,11 @@ def run(args: argparse.Namespace) -> int:
 
 def plot_slip_curves(path: Path, soil: Any, radius_m: float, width_m: float, load_n: float, model: Any,
                      slip: float | None = None) -> Path:
-    """Drawbar pull, torque and sinkage against slip from 0 to 0.6 into ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from vinerow.terramechanics.wheel import wheel_forces
+    """Drawbar pull, torque and sinkage against slip from 0 to 0.6 into ``path`` (:mod:`vinerow.io.plots`)."""
+    from vinerow.io.plots import figure_slip_curves
 
     if path.exists() and path.is_dir():
         raise InputError(f"--plot {path} is a folder")
     if not path.parent.exists():
         raise InputError(f"--plot {path}: folder {path.parent} does not exist")
-    slips = np.linspace(0.0, 0.6, 61)
-    f = wheel_forces(soil, radius_m, width_m, np.full(slips.shape, float(load_n)), slips, model=model)
-    fig, axes = plt.subplots(3, 1, figsize=(6.4, 7.2), sharex=True)
-    for ax, values, label in zip(
-        axes,
-        (f.drawbar_pull_n, f.torque_nm, f.sinkage_m * 1000.0),
-        ("drawbar pull [N]", "driving torque [N m]", "sinkage [mm]"),
-        strict=True,
-    ):
-        ax.plot(slips, values, lw=1.8)
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        if slip is not None and 0.0 <= slip <= 0.6:
-            ax.axvline(slip, color="0.5", ls="--", lw=1)
-    axes[0].axhline(0.0, color="k", lw=0.8)
-    axes[-1].set_xlabel("slip ratio s")
-    axes[0].set_title(f"{soil.name}: r = {radius_m} m, b = {width_m} m, W = {load_n} N")
-    fig.tight_layout()
-    try:
-        fig.savefig(path, dpi=110)
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot write --plot {path}: {exc}") from None
-    finally:
-        plt.close(fig)
-    return path
+    return figure_slip_curves(path, soil, radius_m, width_m, load_n, model, slip)

@@ -315,40 +315,9 @@ def write_csv(result: ReplayResult, path: Path) -> Path:
 
 def write_plot(result: ReplayResult, path: Path) -> Path:
     """The thesis Fig. 4.7: measured and filtered angle and distance over time, and the decisions."""
-    import matplotlib
+    from vinerow.io.plots import figure_replay
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fr = result.frames
-    t0 = fr[0].stamp_s
-    t = np.array([f.stamp_s - t0 for f in fr])
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, gridspec_kw={"height_ratios": [3, 3, 1.4]})
-    try:
-        ax = axes[0]
-        ax.plot(t, [f.heading_raw_deg for f in fr], ".", ms=3, color="tab:gray", label="measured")
-        ax.plot(t, [f.heading_filtered_deg for f in fr], "-", color="tab:red", label="filtered")
-        ax.set_ylabel("angle (deg)")
-        ax.legend(loc="upper right")
-        ax.grid(alpha=0.3)
-        ax = axes[1]
-        ax.plot(t, [f.distance_raw_m for f in fr], ".", ms=3, color="tab:gray", label="measured")
-        ax.plot(t, [f.distance_filtered_m for f in fr], "-", color="tab:blue", label="filtered")
-        ax.set_ylabel("distance (m)")
-        ax.legend(loc="upper right")
-        ax.grid(alpha=0.3)
-        ax = axes[2]
-        names = sorted({f.decision for f in fr})
-        ax.plot(t, [names.index(f.decision) for f in fr], drawstyle="steps-post", color="k")
-        ax.set_yticks(range(len(names)), names)
-        ax.set_xlabel(f"time (s) from {t0:.3f}")
-        ax.grid(alpha=0.3)
-        fig.suptitle(f"Measured and filtered angle and distance (thesis Fig. 4.7): {result.report.path.name}")
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-    finally:
-        plt.close(fig)
-    return path
+    return figure_replay(result.frames, result.report.path.name, path)
 
 
 def _ros2_typestore() -> Any:

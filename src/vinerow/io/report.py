@@ -1,11 +1,16 @@
-"""Reports of simulated runs: CSV/JSON outputs, matplotlib figures (Agg) and a small HTML page.
+"""Reports of simulated runs: CSV/JSON outputs and the HTML page; the figures are :mod:`vinerow.io.plots`.
 
-``write_run(result, out_dir)`` writes ``trajectory.csv`` (ground truth in the
-world frame: ``t,x,y,yaw,mode`` and more), ``world.json`` (the world with
-each canopy face polyline and the followed face), ``metrics.json``, three
-figures (trajectory over the vineyard map; measured and filtered distance
-and angle over time, as thesis Fig. 4.7; action timeline) and
-``report.html`` that shows them with the metrics table.
+``write_run(result, out_dir, baseline_metrics=None)`` writes
+``trajectory.csv`` (ground truth in the map frame: ``t,x,y,yaw,mode`` and
+more), ``world.json`` (the world with each canopy face polyline, the followed
+face and ``frame_id`` ``"map"``), ``metrics.json``, three figures
+(trajectory over the vineyard map; measured and filtered distance and angle
+over time, as thesis Fig. 4.7; action timeline) and ``report.html``: a title
+naming scenario, controller, filter and seed, the metrics against their
+targets (:data:`SINGLE_SIDE_TARGETS` or :data:`BLOCK_TARGETS`, and against a
+thesis baseline run when given), the figures and every metric with a human
+name and its unit.  The page needs nothing but the files beside it (no
+script, no external URL).
 
 ``write_compare(rows, out_dir)`` writes the one table (``compare.csv``,
 ``compare.json``) and the one plot (``compare.png``) of ``vinerow compare``.
@@ -17,30 +22,37 @@ import csv
 import html
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.patches import Polygon
 
 from vinerow.errors import InputError
 from vinerow.io.jsonable import to_jsonable
+from vinerow.io.plots import (
+    DECISION_COLORS,
+    figure_compare,
+    figure_distance_angle,
+    figure_map,
+    figure_timeline,
+    plot_map,
+)
 from vinerow.sim.loop import SimResult
-from vinerow.sim.world import World, world_to_json
+from vinerow.sim.world import world_to_json
 
+__all__ = [
+    "BLOCK_TARGETS", "COMPARE_COLUMNS", "DECISION_COLORS", "MAP_FRAME", "SINGLE_SIDE_TARGETS", "TRAJECTORY_COLUMNS",
+    "Target", "compare_table", "metric_name", "metrics_html", "plot_map", "read_trajectory_csv", "report_html",
+    "summary_html", "targets_for", "write_compare", "write_run", "write_trajectory_csv",
+]
+
+MAP_FRAME = "map"  # the simulator's fixed frame (REP 105); trajectory.csv and world.json are in it
 TRAJECTORY_COLUMNS = (
     "t", "x", "y", "yaw", "mode", "decision", "lateral_error_m", "heading_error_deg", "measured_distance_m",
     "filtered_distance_m", "measured_heading_deg", "filtered_heading_deg",
 )
-DECISION_COLORS = {
-    "goStraight": "#4c72b0", "goCloser": "#dd8452", "goFurther": "#55a868", "rightRot": "#c44e52",
-    "leftRot": "#8172b3", "track": "#64b5cd", "slow": "#ccb974", "stop": "#333333", "turn": "#da8bc3",
-}
 
 
 def _prepare(out_dir: Path) -> Path:
@@ -75,139 +87,254 @@ def read_trajectory_csv(path: Path) -> dict[str, list[str]]:
     return {k: [r[k] for r in rows] for k in (rows[0].keys() if rows else TRAJECTORY_COLUMNS)}
 
 
-# --- figures ------------------------------------------------------------------------------------
+# --- metrics for people --------------------------------------------------------------------------
+
+# key -> (human name, unit shown, factor from the stored SI value to the unit shown)
+METRIC_NAMES: dict[str, tuple[str, str, float]] = {
+    "sim_time_s": ("simulated time", "s", 1.0),
+    "wall_time_s": ("wall-clock time", "s", 1.0),
+    "realtime_factor": ("real-time factor (simulated / wall-clock)", "", 1.0),
+    "lateral_error_rms_m": ("lateral error RMS (ground truth)", "cm", 100.0),
+    "lateral_error_p95_m": ("lateral error, 95th percentile", "cm", 100.0),
+    "lateral_error_max_m": ("lateral error, largest", "cm", 100.0),
+    "heading_error_rms_deg": ("heading error RMS (ground truth)", "deg", 1.0),
+    "mode_changes": ("steering mode changes", "", 1.0),
+    "collisions": ("collisions", "", 1.0),
+    "distance_m": ("distance driven", "m", 1.0),
+    "measured_distance_error_rms_m": ("measured distance error RMS (one frame)", "cm", 100.0),
+    "filtered_distance_error_rms_m": ("filtered distance error RMS", "cm", 100.0),
+    "filtered_heading_error_rms_deg": ("filtered angle error RMS", "deg", 1.0),
+    "filter_lag_s": ("filter lag (best delay against the truth)", "s", 1.0),
+    "frames": ("camera frames", "", 1.0),
+    "frames_without_plane": ("frames without a wall plane", "", 1.0),
+    "end_reason": ("end of the run", "", 1.0),
+    "time_per_action_s": ("time per controller action", "s", 1.0),
+    "time_per_mode_s": ("time per steering mode", "s", 1.0),
+    "followed_face": ("followed canopy face", "", 1.0),
+    "odometry": ("odometry the robot used", "", 1.0),
+    "odometry_max_error_m": ("odometry drift, largest", "m", 1.0),
+    "scenario": ("scenario", "", 1.0),
+    "seed": ("seed", "", 1.0),
+    "controller": ("controller", "", 1.0),
+    "filter": ("filter", "", 1.0),
+    "collision_events": ("collision events", "", 1.0),
+    "row_sides": ("row sides", "", 1.0),
+    "row_sides_done": ("row sides driven", "", 1.0),
+    "mission_complete": ("mission complete", "", 1.0),
+    "false_row_ends": ("false row ends (declared > 1 m early)", "", 1.0),
+    "min_coverage": ("coverage of the worst row side", "%", 100.0),
+    "coverage": ("coverage", "%", 100.0),
+    "row_ends_found": ("row ends found", "", 1.0),
+    "row_ends_located": ("row ends located within 0.25 m", "", 1.0),
+    "max_row_end_error_m": ("row end error, largest", "m", 1.0),
+    "row_end_error_m": ("row end error", "m", 1.0),
+    "max_entry_lateral_error_m": ("entry lateral error, largest (first metre of a side)", "cm", 100.0),
+    "entry_lateral_error_m": ("entry lateral error", "cm", 100.0),
+    "time_s": ("time", "s", 1.0),
+    "stops": ("stops", "", 1.0),
+    "interventions": ("interventions (collisions + false row ends + stops)", "", 1.0),
+    "interventions_by_kind": ("interventions by kind", "", 1.0),
+}
+_UNIT_SUFFIXES = (("_mps", "m/s"), ("_radps", "rad/s"), ("_degps", "deg/s"), ("_deg", "deg"), ("_rad", "rad"),
+                  ("_hz", "Hz"), ("_ms", "ms"), ("_m", "m"), ("_s", "s"), ("_n", "N"), ("_nm", "N m"))
 
 
-def plot_map(world: World, ax: Any, results: Sequence[SimResult] = (), labels: Sequence[str] = ()) -> None:
-    """The vineyard from above: canopy slabs (gaps left open), posts, the followed face, trajectories."""
-    for r in range(len(world.spec.rows)):
-        left, right = world.face(r, "left"), world.face(r, "right")
-        present = left.present
-        i = 0
-        n = len(present)
-        while i < n:
-            if not present[i]:
-                i += 1
-                continue
-            j = i
-            while j < n and present[j]:
-                j += 1
-            poly = np.vstack([left.xy[i:j + 1], right.xy[i:j + 1][::-1]])
-            ax.add_patch(Polygon(poly, closed=True, facecolor="#6a994e", edgecolor="#386641", lw=0.5, alpha=0.8))
-            i = j
-    posts = world.posts[world.posts[:, 2] >= world.spec.posts.radius_m - 1e-9]
-    ax.plot(posts[:, 0], posts[:, 1], "s", color="#7f4f24", ms=3, label="posts")
-    f = world.followed_face
-    ax.plot(f.xy[:, 0], f.xy[:, 1], "-", color="#bc4749", lw=1.0, label=f"followed face {f.name}")
-    for k, res in enumerate(results):
-        label = labels[k] if k < len(labels) else "robot (ground truth)"
-        ax.plot(res.x, res.y, "-", lw=1.2, label=label)
-        if len(res.x):
-            ax.plot(res.x[0], res.y[0], "o", color="k", ms=4)
-        for c in res.collisions:
-            ax.plot(c["x_m"], c["y_m"], "x", color="red", ms=10, mew=2, label=f"collision ({c['with']})")
-    x0, x1, y0, y1 = world.bounds
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.legend(loc="upper right", fontsize=7)
+def metric_name(key: str) -> tuple[str, str, float]:
+    """(human name, unit, factor) of a metric key; unknown keys are read from their unit suffix."""
+    if key in METRIC_NAMES:
+        return METRIC_NAMES[key]
+    for suffix, unit in _UNIT_SUFFIXES:
+        if key.endswith(suffix):
+            return key[: -len(suffix)].replace("_", " "), unit, 1.0
+    return key.replace("_", " "), "", 1.0
 
 
-def figure_map(result: SimResult, path: Path) -> None:
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(10, 8), gridspec_kw={"height_ratios": [2, 1]})
-    plot_map(result.world, ax, [result])
-    ax.set_title(f"Trajectory over the vineyard ({result.metrics.get('scenario', 'world')})")
-    ax2.plot(result.t, 100 * result.lateral_error_m, lw=0.8, label="lateral error (ground truth)")
-    ax2.axhline(0.0, color="k", lw=0.5)
-    ax2.set_xlabel("t (s)")
-    ax2.set_ylabel("cm")
-    ax2.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def format_value(value: Any, factor: float = 1.0) -> str:
+    """One metric value as text: floats to 4 significant digits, NaN and None as n/a, booleans yes/no."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)) and factor == 1.0:
+        return str(int(value))
+    if isinstance(value, (float, int, np.floating, np.integer)):
+        v = float(value) * factor
+        return "n/a" if not math.isfinite(v) else f"{v:.4g}"
+    return str(value)
 
 
-def figure_distance_angle(result: SimResult, path: Path) -> None:
-    """Measured and filtered distance and angle over time (thesis Fig. 4.7 style), with ground truth."""
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    d_des = result.world.spec.follow.distance_m
-    a1.plot(result.t, result.measured_distance_m, ".", ms=1.5, color="#999999", label="measured")
-    a1.plot(result.t, result.filtered_distance_m, "-", lw=1.0, color="#1f77b4", label="filtered")
-    a1.plot(result.t, d_des + result.lateral_error_m, "-", lw=0.8, color="#d62728", label="ground truth")
-    a1.axhline(d_des, color="k", lw=0.5, ls="--")
-    a1.set_ylabel("distance (m)")
-    a1.legend(fontsize=7, loc="upper right")
-    a2.plot(result.t, result.measured_heading_deg, ".", ms=1.5, color="#999999", label="measured")
-    a2.plot(result.t, result.filtered_heading_deg, "-", lw=1.0, color="#1f77b4", label="filtered")
-    a2.plot(result.t, result.heading_error_deg, "-", lw=0.8, color="#d62728", label="ground truth")
-    a2.set_ylabel("angle (deg)")
-    a2.set_xlabel("t (s)")
-    a2.legend(fontsize=7, loc="upper right")
-    fig.suptitle("Distance and angle to the canopy: measured, filtered, true")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+@dataclass(frozen=True)
+class Target:
+    """A pass/fail target on one metric: ``metric op limit`` with ``limit`` in the metric's stored unit."""
+
+    key: str
+    op: str  # "<=" or ">="
+    limit: float
+    source: str
+
+    def passes(self, value: Any) -> bool | None:
+        """True/False against the limit; None when there is no finite value."""
+        if value is None or isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+            return None
+        v = float(value)
+        if not math.isfinite(v):
+            return None
+        return v <= self.limit if self.op == "<=" else v >= self.limit
 
 
-def _spans(t: np.ndarray, labels: Sequence[str]) -> list[tuple[str, float, float]]:
-    out: list[tuple[str, float, float]] = []
-    if len(t) == 0:
-        return out
-    start = 0
-    for i in range(1, len(labels) + 1):
-        if i == len(labels) or labels[i] != labels[start]:
-            end = t[i] if i < len(t) else t[-1] + (t[-1] - t[-2] if len(t) > 1 else 0.0)
-            out.append((labels[start], float(t[start]), float(end - t[start])))
-            start = i
-    return out
+_SIDE_SOURCE = "issue 5, targets in the simulator, tracking controller at 0.5 m/s (bench/tracking.py)"
+_BLOCK_SOURCE = "issue 5, block mission targets (bench/missions.py, docs/control.md)"
+SINGLE_SIDE_TARGETS = (
+    Target("lateral_error_rms_m", "<=", 0.02, _SIDE_SOURCE),
+    Target("lateral_error_max_m", "<=", 0.06, _SIDE_SOURCE),
+    Target("heading_error_rms_deg", "<=", 1.0, _SIDE_SOURCE),
+    Target("collisions", "<=", 0, _SIDE_SOURCE),
+)
+BLOCK_TARGETS = (
+    Target("min_coverage", ">=", 0.95, _BLOCK_SOURCE),
+    Target("max_row_end_error_m", "<=", 0.25, _BLOCK_SOURCE),
+    Target("max_entry_lateral_error_m", "<=", 0.10, _BLOCK_SOURCE),
+    Target("false_row_ends", "<=", 0, _BLOCK_SOURCE),
+    Target("collisions", "<=", 0, _BLOCK_SOURCE),
+)
 
 
-def figure_timeline(result: SimResult, path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(10, 2.6))
-    seen: set[str] = set()
-    for label, start, width in _spans(result.t, result.decision):
-        ax.broken_barh([(start, width)], (1.1, 0.8), color=DECISION_COLORS.get(label, "#aaaaaa"),
-                       label=None if label in seen else label)
-        seen.add(label)
-    modes = sorted(set(result.mode))
-    cmap = plt.get_cmap("tab10")
-    for label, start, width in _spans(result.t, result.mode):
-        ax.broken_barh([(start, width)], (0.1, 0.8), color=cmap(modes.index(label) % 10),
-                       label=None if f"mode {label}" in seen else f"mode {label}")
-        seen.add(f"mode {label}")
-    ax.set_yticks([0.5, 1.5], labels=["mode", "action"])
-    ax.set_xlabel("t (s)")
-    ax.set_title("Action timeline")
-    ax.legend(fontsize=7, ncol=6, loc="upper center", bbox_to_anchor=(0.5, -0.35))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+def targets_for(metrics: Mapping[str, Any]) -> tuple[Target, ...]:
+    """The block targets for a whole-block mission (its metrics have ``min_coverage``), else one row side's."""
+    return BLOCK_TARGETS if "min_coverage" in metrics else SINGLE_SIDE_TARGETS
+
+
+def _baseline_text(target: Target, value: Any, base: Any, factor: float) -> str:
+    text = format_value(base, factor)
+    try:
+        v, b = float(value), float(base)
+    except (TypeError, ValueError):
+        return html.escape(text)
+    if math.isfinite(v) and math.isfinite(b) and b != 0.0 and target.key.endswith(("_m", "_deg")):
+        better = v <= b if target.op == "<=" else v >= b
+        text += f" ({v / b:.2f}x, {'better' if better else 'worse'})"
+    return html.escape(text)
+
+
+def summary_html(metrics: Mapping[str, Any], baseline_metrics: Mapping[str, Any] | None = None) -> str:
+    """The targets table: each target's value, limit, PASS/FAIL, source; and the baseline's value if given."""
+    targets = targets_for(metrics)
+    head = "<tr><th>metric</th><th>value</th><th>target</th><th>unit</th><th>result</th>"
+    head += "<th>thesis baseline</th>" if baseline_metrics is not None else ""
+    rows = [head + "<th>target from</th></tr>"]
+    verdicts = []
+    for t in targets:
+        name, unit, factor = metric_name(t.key)
+        value = metrics.get(t.key)
+        ok = t.passes(value)
+        verdicts.append(ok)
+        result = {True: "<td class='pass'>PASS</td>", False: "<td class='fail'>FAIL</td>",
+                  None: "<td class='na'>no value</td>"}[ok]
+        cells = (f"<tr><th>{html.escape(name)}</th><td>{format_value(value, factor)}</td>"
+                 f"<td>{html.escape(t.op)} {format_value(t.limit, factor)}</td><td>{html.escape(unit)}</td>{result}")
+        if baseline_metrics is not None:
+            cells += f"<td>{_baseline_text(t, value, baseline_metrics.get(t.key), factor)}</td>"
+        rows.append(cells + f"<td>{html.escape(t.source)}</td></tr>")
+    passed = sum(1 for v in verdicts if v)
+    kind = "block mission" if targets is BLOCK_TARGETS else "single row side"
+    verdict = "all targets met" if passed == len(verdicts) else f"{passed} of {len(verdicts)} targets met"
+    lines = [f"<p class='verdict'>Targets for a {kind}: <b>{verdict}</b>.</p>"]
+    if baseline_metrics is not None:
+        who = ", ".join(f"{k} {baseline_metrics.get(k)}" for k in ("scenario", "controller", "filter", "seed")
+                        if k in baseline_metrics)
+        lines.append(f"<p>Baseline: the thesis chain ({html.escape(who)}); ratio = this run / baseline.</p>")
+    return "".join(lines) + "<table class='summary'>" + "".join(rows) + "</table>"
+
+
+def _records_table(records: Sequence[Mapping[str, Any]]) -> str:
+    """A small table of a list of dicts (row sides, stops, collision events) with human column names."""
+    if not records:
+        return "none"
+    keys = list(dict.fromkeys(k for r in records for k in r))
+    names = [metric_name(k) for k in keys]
+    head = "".join(f"<th>{html.escape(n)}{f' ({html.escape(u)})' if u else ''}</th>" for n, u, _ in names)
+    factors = [f for _, _, f in names]
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(_cell(r.get(k), f))}</td>" for k, f in zip(keys, factors, strict=True))
+        + "</tr>" for r in records)
+    return f"<table class='inner'><tr>{head}</tr>{body}</table>"
+
+
+def _cell(value: Any, factor: float) -> str:
+    if isinstance(value, Mapping):
+        return ", ".join(f"{k} {format_value(v)}" for k, v in value.items())
+    return format_value(value, factor)
+
+
+def _value_html(value: Any, unit: str, factor: float) -> str:
+    if isinstance(value, Mapping):
+        if not value:
+            return "none"
+        sep = f" {unit}, " if unit else ", "
+        return html.escape(sep.join(f"{k} {format_value(v, factor)}" for k, v in value.items()) + (f" {unit}"
+                                                                                                    if unit else ""))
+    if isinstance(value, (list, tuple)):
+        if value and all(isinstance(v, Mapping) for v in value):
+            return _records_table(value)
+        return html.escape(", ".join(format_value(v, factor) for v in value)) or "none"
+    return html.escape(format_value(value, factor))
+
+
+def metrics_html(metrics: Mapping[str, Any]) -> str:
+    """Every metric as a row: human name, value, unit; nested dicts as one line, lists of dicts as tables."""
+    rows = ["<tr><th>metric</th><th>value</th><th>unit</th></tr>"]
+    for key, value in metrics.items():
+        name, unit, factor = metric_name(key)
+        shown_unit = "" if isinstance(value, Mapping) else unit
+        rows.append(f"<tr><th title='{html.escape(key)}'>{html.escape(name)}</th>"
+                    f"<td>{_value_html(value, unit, factor)}</td><td>{html.escape(shown_unit)}</td></tr>")
+    return "<table class='metrics'>" + "".join(rows) + "</table>"
+
+
+_CSS = ("body{font-family:sans-serif;max-width:1100px;margin:1em auto;padding:0 1em;line-height:1.35}"
+        "table{border-collapse:collapse;margin:.5em 0}th,td{border:1px solid #ccc;padding:2px 8px;text-align:left;"
+        "vertical-align:top}th{font-weight:normal;background:#f4f4f4}table.inner th,table.inner td{font-size:90%}"
+        "td.pass{color:#1a7f37;font-weight:bold}td.fail{color:#b42318;font-weight:bold}td.na{color:#777}"
+        "img{max-width:100%;height:auto}.verdict{font-size:110%}@media(max-width:700px){body{margin:.5em}}")
+
+
+def run_title(metrics: Mapping[str, Any]) -> str:
+    """``vinerow sim: scenario S, controller C, filter F, seed N``."""
+    parts = [f"{k} {metrics[k]}" for k in ("scenario", "controller", "filter", "seed") if k in metrics]
+    return "vinerow sim: " + ", ".join(parts)
+
+
+def report_html(result: SimResult, metrics: Mapping[str, Any], baseline_metrics: Mapping[str, Any] | None = None,
+                files: Sequence[str] = ()) -> str:
+    """The whole ``report.html`` page: self-contained except the figures, which are relative PNG paths."""
+    title = run_title(metrics)
+    d = result.world.spec.follow.distance_m
+    body = [
+        f"<h1>{html.escape(title)}</h1>",
+        f"<p>Run ended: <b>{html.escape(result.end_reason)}</b>. Ground truth from the simulator (map frame); the "
+        f"lateral error is the distance of base_link's origin to the followed canopy face minus {d} m.</p>",
+        "<h2>Summary against the targets</h2>", summary_html(metrics, baseline_metrics),
+        "<h2>Trajectory</h2><img src='trajectory.png' alt='trajectory over the vineyard map and lateral error'>",
+        "<h2>Distance and angle (as thesis Fig. 4.7)</h2>"
+        "<img src='distance_angle.png' alt='measured, filtered and true distance and angle'>",
+        "<h2>Actions</h2><img src='timeline.png' alt='controller actions and steering modes over time'>",
+        "<h2>All metrics</h2>", metrics_html(metrics),
+        "<p>Files: " + ", ".join(f"<a href='{html.escape(f)}'>{html.escape(f)}</a>" for f in files) + "</p>",
+    ]
+    return ("<!doctype html><html lang='en'><head><meta charset='utf-8'>"
+            "<meta name='viewport' content='width=device-width, initial-scale=1'><link rel='icon' href='data:,'>"
+            f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>{''.join(body)}</body></html>")
 
 
 # --- files --------------------------------------------------------------------------------------
 
 
-def _metrics_html(metrics: dict[str, Any]) -> str:
-    rows = []
-    for k, v in metrics.items():
-        if isinstance(v, float):
-            text = "n/a" if not math.isfinite(v) else f"{v:.4g}"
-        elif isinstance(v, (dict, list)):
-            text = html.escape(json.dumps(to_jsonable(v)))
-        else:
-            text = html.escape(str(v))
-        rows.append(f"<tr><th>{html.escape(k)}</th><td>{text}</td></tr>")
-    return "<table>" + "".join(rows) + "</table>"
+def write_run(result: SimResult, out_dir: Path, baseline_metrics: Mapping[str, Any] | None = None) -> dict[str, Path]:
+    """All outputs of one run into ``out_dir``; returns the paths by name.
 
-
-_CSS = ("body{font-family:sans-serif;max-width:1100px;margin:1em auto}table{border-collapse:collapse}"
-        "th,td{border:1px solid #ccc;padding:2px 8px;text-align:left}img{max-width:100%}")
-
-
-def write_run(result: SimResult, out_dir: Path) -> dict[str, Path]:
-    """All outputs of one run into ``out_dir``; returns the paths by name."""
+    ``baseline_metrics`` (the metrics dict of a thesis-chain run, as ``vinerow
+    sim --baseline`` passes it) adds a baseline column to the report's summary.
+    """
     out = _prepare(out_dir)
     paths = {
         "trajectory": out / "trajectory.csv",
@@ -219,28 +346,16 @@ def write_run(result: SimResult, out_dir: Path) -> dict[str, Path]:
         "report": out / "report.html",
     }
     write_trajectory_csv(result, paths["trajectory"])
-    paths["world"].write_text(json.dumps(to_jsonable(world_to_json(result.world)), indent=1))
+    world = {**to_jsonable(world_to_json(result.world)), "frame_id": MAP_FRAME}
+    paths["world"].write_text(json.dumps(world, indent=1))
     metrics = {**result.metrics, "collision_events": result.collisions}
     paths["metrics"].write_text(json.dumps(to_jsonable(metrics), indent=2, allow_nan=False))
     figure_map(result, paths["map"])
     figure_distance_angle(result, paths["distance_angle"])
     figure_timeline(result, paths["timeline"])
-    title = f"vinerow sim: {result.metrics.get('scenario', '')} (seed {result.metrics.get('seed', '')})"
-    body = [
-        f"<h1>{html.escape(title)}</h1>",
-        f"<p>Run ended: <b>{html.escape(result.end_reason)}</b>. Ground truth from the simulator; lateral error is "
-        f"the distance of base_link to the followed canopy face minus {result.world.spec.follow.distance_m} m.</p>",
-        _metrics_html(metrics),
-        "<h2>Trajectory</h2><img src='trajectory.png'>",
-        "<h2>Distance and angle (as thesis Fig. 4.7)</h2><img src='distance_angle.png'>",
-        "<h2>Actions</h2><img src='timeline.png'>",
-        "<p>Files: <a href='trajectory.csv'>trajectory.csv</a>, <a href='world.json'>world.json</a>, "
-        "<a href='metrics.json'>metrics.json</a></p>",
-    ]
-    paths["report"].write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
-                               f"</title><style>{_CSS}</style></head><body>{''.join(body)}</body></html>")
+    files = [p.name for k, p in paths.items() if k in ("trajectory", "world", "metrics")]
+    paths["report"].write_text(report_html(result, metrics, baseline_metrics, files), encoding="utf-8")
     return paths
-
 
 COMPARE_COLUMNS = ("scenario", "controller", "filter", "lateral_error_rms_m", "lateral_error_p95_m",
                    "lateral_error_max_m", "heading_error_rms_deg", "mode_changes", "collisions", "end_reason",
@@ -277,37 +392,5 @@ def write_compare(rows: Sequence[dict[str, Any]], out_dir: Path) -> dict[str, Pa
         for r in rows:
             w.writerow([_fmt(r.get(c, "")) for c in COMPARE_COLUMNS])
     paths["json"].write_text(json.dumps(to_jsonable(list(rows)), indent=1))
-    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
-    runs = list(dict.fromkeys(f"{r['controller']}/{r['filter']}" for r in rows))
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(max(10, 2.2 * len(scenarios) * max(1, len(runs)) / 2), 4))
-    width = 0.8 / max(1, len(runs))
-    x = np.arange(len(scenarios))
-
-    def values(by: dict[str, dict[str, Any]], key: str) -> list[float]:
-        out = []
-        for sc in scenarios:
-            v = by.get(sc, {}).get(key)
-            out.append(100 * float(v) if v is not None and math.isfinite(float(v)) else np.nan)
-        return out
-
-    for k, run in enumerate(runs):
-        by = {r["scenario"]: r for r in rows if f"{r['controller']}/{r['filter']}" == run}
-        pos = x - 0.4 + width * (k + 0.5)
-        ax.bar(pos, values(by, "lateral_error_rms_m"), width * 0.9, label=f"{run} RMS")
-        ax.plot(pos, values(by, "lateral_error_p95_m"), "v", color="k", ms=5, label="p95" if k == 0 else None)
-        ax.plot(pos, values(by, "lateral_error_max_m"), "_", color="r", ms=12, mew=2, label="max" if k == 0 else None)
-        ax2.bar(pos, values(by, "filtered_distance_error_rms_m"), width * 0.9, label=f"{run} filtered")
-        ax2.plot(pos, values(by, "measured_distance_error_rms_m"), "o", color="k", ms=4,
-                 label="measured (one frame)" if k == 0 else None)
-    ax.set_xticks(x, labels=scenarios)
-    ax.set_ylabel("lateral error (cm)")
-    ax.set_title("Lateral error to the canopy face (ground truth)")
-    ax.legend(fontsize=7)
-    ax2.set_xticks(x, labels=scenarios)
-    ax2.set_ylabel("distance error RMS (cm)")
-    ax2.set_title("Filtered and measured distance vs the true distance")
-    ax2.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(paths["plot"], dpi=110)
-    plt.close(fig)
+    figure_compare(rows, paths["plot"])
     return paths
