@@ -9,16 +9,97 @@ The package is layered; each layer imports only the ones below it::
     io                                     PCD, bags, reports and plots
     ros, cli                               edges: the only places touching rospy / argv
 
-See docs/architecture.md.
+The most used names are importable from the top (lazily: ``import vinerow``
+loads neither numpy nor numba nor matplotlib)::
+
+    from vinerow import fit_plane, RowPipeline, load_world, run_scenario
+
+See docs/architecture.md and docs/api.md.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
+from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
 
 try:
     __version__ = version("vinerow")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__"]
+
+def lazy_exports(package: str, exports: Mapping[str, str]) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
+    """Module ``__getattr__`` and ``__dir__`` for ``package`` that import each exported name's module on first use.
+
+    ``exports`` maps a public name to the module defining it; the subpackages
+    use this so that importing a package does not import its heavy modules.
+    """
+
+    def __getattr__(name: str) -> Any:
+        module = exports.get(name)
+        if module is None:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        return getattr(import_module(module), name)
+
+    def __dir__() -> list[str]:
+        return sorted({*import_module(package).__dict__, *exports})
+
+    return __getattr__, __dir__
+
+
+if TYPE_CHECKING:
+    from vinerow.estimation.filters import ConstantVelocityKalman, ThesisKalman, make_filter
+    from vinerow.estimation.odometry import odometry_from_lines
+    from vinerow.io.pcd import read_pcd, write_pcd
+    from vinerow.io.report import write_run
+    from vinerow.perception.plane import PlaneConfig, fit_plane
+    from vinerow.pipeline import PipelineConfig, RowPipeline
+    from vinerow.records import Plane, Pose2D, VelocityCommand, WallMeasurement
+    from vinerow.sim.scenarios import run_scenario
+    from vinerow.sim.world import World, load_world
+
+_EXPORTS = {
+    "fit_plane": "vinerow.perception.plane",
+    "PlaneConfig": "vinerow.perception.plane",
+    "RowPipeline": "vinerow.pipeline",
+    "PipelineConfig": "vinerow.pipeline",
+    "ThesisKalman": "vinerow.estimation.filters",
+    "ConstantVelocityKalman": "vinerow.estimation.filters",
+    "make_filter": "vinerow.estimation.filters",
+    "odometry_from_lines": "vinerow.estimation.odometry",
+    "load_world": "vinerow.sim.world",
+    "World": "vinerow.sim.world",
+    "run_scenario": "vinerow.sim.scenarios",
+    "read_pcd": "vinerow.io.pcd",
+    "write_pcd": "vinerow.io.pcd",
+    "write_run": "vinerow.io.report",
+    "Plane": "vinerow.records",
+    "Pose2D": "vinerow.records",
+    "VelocityCommand": "vinerow.records",
+    "WallMeasurement": "vinerow.records",
+}
+__all__ = [
+    "ConstantVelocityKalman",
+    "PipelineConfig",
+    "Plane",
+    "PlaneConfig",
+    "Pose2D",
+    "RowPipeline",
+    "ThesisKalman",
+    "VelocityCommand",
+    "WallMeasurement",
+    "World",
+    "__version__",
+    "fit_plane",
+    "lazy_exports",
+    "load_world",
+    "make_filter",
+    "odometry_from_lines",
+    "read_pcd",
+    "run_scenario",
+    "write_pcd",
+    "write_run",
+]
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -49,7 +49,7 @@ class _Recorder(SimpleHTTPRequestHandler):
     def log_request(self, code: Any = "-", size: Any = "-") -> None:
         self.requests.append((self.path, int(code) if str(code).isdigit() else 0))
 
-    def log_message(self, format: str, *args: Any) -> None:  # noqa: A002 - the base class's name
+    def log_message(self, format: str, *args: Any) -> None:
         pass
 
 

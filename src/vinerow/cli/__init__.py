@@ -23,6 +23,8 @@ from vinerow import __version__
 from vinerow.cli._common import OneLineParser
 from vinerow.errors import VinerowError
 
+__all__ = ["COMMANDS", "EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_OK", "build_parser", "entry_point", "main"]
+
 # Subcommand modules in the order --help lists them.
 COMMANDS = ("sim", "plane", "replay", "odom", "terra", "compare", "teleop", "ros")
 

@@ -88,8 +88,8 @@ def _fit_y(ax: Any, measured: Any, truth: Any, filtered: Any, unit: str) -> None
     off = np.isfinite(f) & ((f < rng[0]) | (f > rng[1]))
     if off.any():
         first = float(f[np.flatnonzero(off)[0]])
-        ax.annotate(f"filter start-up off scale (from {first:.3g} {unit})", xy=(0.01, 0.96),
-                    xycoords="axes fraction", va="top", fontsize=7, color="#1f77b4")
+        ax.text(1.0, 1.01, f"filtered start-up off scale (from {first:.3g} {unit})", transform=ax.transAxes,
+                ha="right", va="bottom", fontsize=7, color="#1f77b4")
 
 
 # --- vinerow sim --------------------------------------------------------------------------------
