@@ -22,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 try:
     __version__ = version("vinerow")
@@ -49,17 +49,8 @@ def lazy_exports(package: str, exports: Mapping[str, str]) -> tuple[Callable[[st
     return __getattr__, __dir__
 
 
-if TYPE_CHECKING:
-    from vinerow.estimation.filters import ConstantVelocityKalman, ThesisKalman, make_filter
-    from vinerow.estimation.odometry import odometry_from_lines
-    from vinerow.io.pcd import read_pcd, write_pcd
-    from vinerow.io.report import write_run
-    from vinerow.perception.plane import PlaneConfig, fit_plane
-    from vinerow.pipeline import PipelineConfig, RowPipeline
-    from vinerow.records import Plane, Pose2D, VelocityCommand, WallMeasurement
-    from vinerow.sim.scenarios import run_scenario
-    from vinerow.sim.world import World, load_world
-
+# Public name -> defining module.  No TYPE_CHECKING imports here: the top package sits below every layer
+# (tests/test_architecture.py), so a type checker sees these names as Any; the subpackages' exports are typed.
 _EXPORTS = {
     "fit_plane": "vinerow.perception.plane",
     "PlaneConfig": "vinerow.perception.plane",
@@ -102,4 +93,9 @@ __all__ = [
     "write_pcd",
     "write_run",
 ]
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+_getattr, __dir__ = lazy_exports(__name__, _EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    """The exported name ``name``, its module imported on first use."""
+    return _getattr(name)
