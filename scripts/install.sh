@@ -52,6 +52,11 @@ if [ "$want_ros" = 1 ]; then
   fi
 fi
 
+if [ "$want_test" = 1 ] && [ -n "$debian" ]; then
+  say "chromium (apt-get): the report's browser test (tests/io/test_report_browser.py)"
+  apt_install chromium || say "chromium not installed: the report browser test will be skipped (it fails under CI=true)"
+fi
+
 # venv support (Debian splits it out of python3)
 if ! "$PY" -c 'import venv, ensurepip' 2>/dev/null; then
   say "python3-venv (apt-get)"

@@ -44,6 +44,7 @@ class RobotGeometry:
 CAMERA_FRAME = "LatCam_depth_optical_frame"
 BASE_FRAME = "base_link"
 ODOM_FRAME = "odom"
+MAP_FRAME = "map"  # REP 105 fixed frame: the simulator's ground truth and its vineyard map (docs/architecture.md)
 
 
 @dataclass(frozen=True)

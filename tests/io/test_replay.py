@@ -125,11 +125,15 @@ def test_outputs_csv_plot_and_mcap(tmp_path: Path) -> None:
             ts.register(get_types_from_msg(c.msgdef.data, c.msgtype))
         plane_msgs = [ts.deserialize_cdr(raw, c.msgtype) for c, _, raw in r.messages() if c.topic == TOPIC_PLANE]
         dec = [ts.deserialize_cdr(raw, c.msgtype).data for c, _, raw in r.messages() if c.topic == TOPIC_DECISION]
+        rows = [ts.deserialize_cdr(raw, c.msgtype) for c, _, raw in r.messages() if c.topic == TOPIC_ROW]
     p0 = result.frames[0].plane
     assert p0 is not None
-    np.testing.assert_allclose(plane_msgs[0].normal_vector, -p0.normal)  # PCL orientation, as the thesis
+    np.testing.assert_allclose(plane_msgs[0].normal_vector, p0.normal)  # towards the camera, as Plane
     assert plane_msgs[0].distance == pytest.approx(p0.offset_m)
     assert dec == [f.decision for f in result.frames]
+    for row in rows:  # REP 103 radians beside the thesis's degrees
+        assert row.heading_filtered_rad == pytest.approx(math.radians(row.heading_filtered_deg))
+        assert math.isnan(row.heading_raw_rad) == math.isnan(row.heading_raw_deg)
 
 
 def test_damaged_bag_replays_the_readable_frames(tmp_path: Path) -> None:

@@ -53,11 +53,15 @@ def test_plane_wall_message_round_trip(a: float, b: float, d: float) -> None:
     import rospy
 
     msg = m.wall_msg_from_plane(plane, rospy.Time(5, 0), "cam")
-    np.testing.assert_allclose(msg.normal_vector, -n)  # PCL orientation (B.3: distance = -d)
+    np.testing.assert_allclose(msg.normal_vector, n)  # towards the camera, as Plane and vinerow plane --json
     assert msg.distance == d
     back = m.plane_from_wall_msg(msg)
     np.testing.assert_allclose(back.normal, n, atol=1e-12)
     assert back.offset_m == d
+    msg.normal_vector = list(-n)  # the thesis node's PCL orientation (B.3: distance = -d), as in older bags
+    legacy = m.plane_from_wall_msg(msg)
+    np.testing.assert_allclose(legacy.normal, n, atol=1e-12)
+    assert legacy.offset_m == d
 
 
 @pytest.mark.parametrize("normal", [[1.0, 0.0], [0.0, 0.0, 2.0], [math.nan, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0]])

@@ -128,7 +128,7 @@ def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: st
     s = math.hypot(SLOPE, 1.0)
     for w in got[-20:]:
         assert w.header.frame_id == "LatCam_depth_optical_frame"
-        np.testing.assert_allclose(list(w.normal_vector), [-SLOPE / s, 0.0, 1.0 / s], atol=2e-3)
+        np.testing.assert_allclose(list(w.normal_vector), [SLOPE / s, 0.0, -1.0 / s], atol=2e-3)  # towards
         assert w.distance == pytest.approx(D0 / s, abs=2e-3)
     summary = json.loads(stats.take()[-1].data)
     print("plane node stats:", summary)
@@ -190,7 +190,7 @@ def wall_msg(rospy: Any, camera_distance_m: float, normal_away: Any) -> Any:
     m.header.stamp = rospy.Time.now()
     m.header.frame_id = "LatCam_depth_optical_frame"
     m.distance = camera_distance_m
-    m.normal_vector = list(normal_away)
+    m.normal_vector = [-float(v) for v in normal_away]  # msg/Wall.msg: the normal towards the camera
     return m
 
 

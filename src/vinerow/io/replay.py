@@ -37,11 +37,13 @@ from vinerow.io.bags import BagReport, CloudFrame, open_clouds
 from vinerow.records import Plane
 
 # ROS 2 (.msg) definitions of the replay topics, embedded in the MCAP file.
-# vinerow/msg/Wall is the thesis's motion_controller/wall (B.3 lines 97-103), as src/vinerow/ros/msg/Wall.msg.
+# vinerow/msg/Wall is src/vinerow/ros/msg/Wall.msg (the thesis's motion_controller/wall, B.3 lines 97-103, with
+# vinerow's plane convention: normal_vector towards the camera, normal_vector . p + distance = 0).
 WALL_MSG = """std_msgs/Header header
 float64 distance
 float64[] normal_vector
 """
+# Angles in radians (REP 103) and, as the thesis plots them (Fig. 4.7), in degrees: the same values twice.
 ROW_STATE_MSG = """std_msgs/Header header
 float64 distance_raw_m
 float64 heading_raw_deg
@@ -51,6 +53,9 @@ float64 distance_rate_mps
 float64 heading_rate_degps
 bool measured
 uint32 inliers
+float64 heading_raw_rad
+float64 heading_filtered_rad
+float64 heading_rate_radps
 """
 TOPIC_PLANE = "/vinerow/plane"  # vinerow/msg/Wall, camera frame: as the thesis node's /wallinfo/LatCam_frame
 TOPIC_ROW = "/vinerow/row"  # vinerow/msg/RowState: raw and filtered distance and angle
@@ -362,9 +367,8 @@ def write_mcap(result: ReplayResult, path: Path) -> Path:
                 t_ns = sec * 1_000_000_000 + nsec
                 stamp = Time(sec=sec, nanosec=nsec)
                 if f.plane is not None:
-                    n_away = -np.asarray(f.plane.normal, dtype=np.float64)  # the thesis publishes PCL's orientation
                     msg = Wall(header=Header(stamp=stamp, frame_id=CAMERA_FRAME), distance=float(f.plane.offset_m),
-                               normal_vector=n_away)
+                               normal_vector=np.asarray(f.plane.normal, dtype=np.float64))  # towards the camera
                     w.write(c_plane, t_ns, ts.serialize_cdr(msg, "vinerow/msg/Wall"))
                 row = RowState(
                     header=Header(stamp=stamp, frame_id=BASE_FRAME),
@@ -372,6 +376,9 @@ def write_mcap(result: ReplayResult, path: Path) -> Path:
                     distance_filtered_m=nan0(f.distance_filtered_m), heading_filtered_deg=nan0(f.heading_filtered_deg),
                     distance_rate_mps=nan0(f.distance_rate_mps), heading_rate_degps=nan0(f.heading_rate_degps),
                     measured=f.measured, inliers=0 if f.plane is None else int(f.plane.inliers),
+                    heading_raw_rad=math.radians(nan0(f.heading_raw_deg)),
+                    heading_filtered_rad=math.radians(nan0(f.heading_filtered_deg)),
+                    heading_rate_radps=math.radians(nan0(f.heading_rate_degps)),
                 )
                 w.write(c_row, t_ns, ts.serialize_cdr(row, "vinerow/msg/RowState"))
                 w.write(c_dec, t_ns, ts.serialize_cdr(String(data=f.decision), "std_msgs/msg/String"))

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from vinerow.config import MAP_FRAME
 from vinerow.errors import InputError
 from vinerow.io.jsonable import to_jsonable
 from vinerow.io.plots import (
@@ -48,7 +49,6 @@ __all__ = [
     "summary_html", "targets_for", "write_compare", "write_run", "write_trajectory_csv",
 ]
 
-MAP_FRAME = "map"  # the simulator's fixed frame (REP 105); trajectory.csv and world.json are in it
 TRAJECTORY_COLUMNS = (
     "t", "x", "y", "yaw", "mode", "decision", "lateral_error_m", "heading_error_deg", "measured_distance_m",
     "filtered_distance_m", "measured_heading_deg", "filtered_heading_deg",

@@ -105,18 +105,28 @@ def cloud_from_points(points: Any, stamp: Any, frame_id: str) -> Any:
 
 
 def wall_msg_from_plane(plane: Plane, stamp: Any, frame_id: str) -> Any:
-    """The thesis wall message of a plane: PCL orientation (normal away from the camera), distance = -d."""
-    n_away = -np.asarray(plane.normal, dtype=np.float64)
+    """The wall message of a plane, in vinerow's convention: ``normal_vector`` towards the camera, ``distance`` > 0.
+
+    ``normal_vector . p + distance = 0`` in ``frame_id``: the same numbers as
+    :class:`~vinerow.records.Plane` and ``vinerow plane --json`` (msg/Wall.msg).
+    """
     msg = wall_class()()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.distance = float(plane.offset_m)
-    msg.normal_vector = [float(v) for v in n_away]
+    msg.normal_vector = [float(v) for v in np.asarray(plane.normal, dtype=np.float64)]
     return msg
 
 
 def plane_from_wall_msg(msg: Any) -> Plane:
-    """The vinerow :class:`Plane` (normal towards the camera) of a wall message; raises InputError."""
+    """The vinerow :class:`Plane` (normal towards the camera) of a wall message; raises InputError.
+
+    A normal with a positive optical z component is the thesis's PCL
+    orientation (away from the camera, in bags recorded by the thesis node or
+    before vinerow adopted one convention): a camera that sees the wall has it
+    in front, so the normal towards the camera has a negative z.  That
+    normal is flipped, the distance is the same in both.
+    """
     try:
         n = np.asarray(list(msg.normal_vector), dtype=np.float64)
         d = float(msg.distance)
@@ -127,7 +137,8 @@ def plane_from_wall_msg(msg: Any) -> Plane:
     norm = float(np.linalg.norm(n))
     if not (np.all(np.isfinite(n)) and math.isfinite(d)) or abs(norm - 1.0) > 0.05:
         raise InputError(f"wall message normal must be a finite unit vector and distance finite (|n| = {norm:.3f})")
-    return Plane(normal=-n / norm, offset_m=d, inliers=0, points=0, rms_m=0.0)
+    towards = n / norm if n[2] <= 0.0 else -n / norm
+    return Plane(normal=towards, offset_m=d, inliers=0, points=0, rms_m=0.0)
 
 
 def polygon_points(wall: WallMeasurement, half_size_m: float = 1.0) -> list[tuple[float, float, float]]:

@@ -5,8 +5,8 @@ size 1 and a large socket buffer, so it always works on the newest frame),
 crops the cloud to the thesis box, fits the wall plane and publishes
 
 * ``/wallinfo/LatCam_frame`` (vinerow/Wall: header with the cloud's stamp and
-  frame, ``distance`` and ``normal_vector`` in PCL's orientation, as B.3
-  lines 97-103);
+  frame, ``distance`` and ``normal_vector`` as B.3 lines 97-103, in vinerow's
+  plane convention: the normal towards the camera, msg/Wall.msg);
 * ``/wallinfo/pc`` (the cropped cloud, B.3 line 78; only while someone
   subscribes, since a 640x480 cloud is 3.7 MB a frame);
 * ``~stats`` (std_msgs/String, JSON of :class:`vinerow.ros.stats.FrameStats`,

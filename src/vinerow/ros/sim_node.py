@@ -10,7 +10,7 @@ unchanged against them:
   ``"stamp, RL, RR, FR, FL, count"`` at ``~enc_rate`` Hz), ``/joy`` (a scripted
   gamepad that does the handshake, both triggers then A, and switches auto
   mode on with RB, then rests; ``_joy:=false`` leaves ``/joy`` to a real pad)
-  and ``/sim/ground_truth`` (nav_msgs/Odometry in the world frame ``world``);
+  and ``/sim/ground_truth`` (nav_msgs/Odometry in the fixed frame ``map``, REP 105);
   The script starts once the control joy node subscribes to ``/joy``.
 * in: ``/robo_explorer/cmd_vel`` (the control joy node's PWM in ``linear.x``
   and steering word W in ``angular.z``) and ``/robo_explorer/io_status`` (the
@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from vinerow.config import BASE_FRAME, CAMERA_FRAME
+from vinerow.config import BASE_FRAME, CAMERA_FRAME, MAP_FRAME
 from vinerow.records import DriveCommand, SteeringMode
 from vinerow.ros._node import Throttle, init_node, param
 from vinerow.ros.messages import cloud_from_points, joy_msg, odometry_msg
@@ -172,7 +172,7 @@ class SimBridge:
                 rl, rr, fr, fl = state.encoder_ticks
                 self.enc_pub.publish(self.String(data=f"{t:.6f}, {rl}, {rr}, {fr}, {fl}, {self.enc_count}"))
                 self.truth_pub.publish(odometry_msg(stamp, pose.x_m, pose.y_m, pose.yaw_rad, state.vx_mps,
-                                                    state.vy_mps, state.wz_radps, "world", BASE_FRAME))
+                                                    state.vy_mps, state.wz_radps, MAP_FRAME, BASE_FRAME))
             if self.joy_pub is not None and n * 20.0 >= due["joy"] * self.physics_hz - 1e-9:
                 due["joy"] += 1
                 if joy_t0 is None and self.joy_pub.get_num_connections() > 0:
