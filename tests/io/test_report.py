@@ -10,7 +10,18 @@ import numpy as np
 import pytest
 
 from vinerow.errors import InputError
-from vinerow.io.report import compare_table, read_trajectory_csv, write_compare, write_run
+from vinerow.io.report import (
+    BLOCK_TARGETS,
+    SINGLE_SIDE_TARGETS,
+    compare_table,
+    metric_name,
+    metrics_html,
+    read_trajectory_csv,
+    summary_html,
+    targets_for,
+    write_compare,
+    write_run,
+)
 from vinerow.sim.camera import CameraConfig
 from vinerow.sim.scenarios import run_scenario
 from vinerow.sim.world import World, block_spec
@@ -71,3 +82,63 @@ def test_compare_outputs(tmp_path: Path) -> None:
     table = compare_table(rows)
     assert "3.00" in table  # RMS in cm
     assert "n/a" in table
+
+
+def test_report_html_has_title_summary_units_and_no_raw_dicts(result, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    paths = write_run(result, tmp_path / "out")
+    page = paths["report"].read_text()
+    assert "<title>vinerow sim: scenario default, controller tracking, filter cv, seed 0</title>" in page
+    assert "name='viewport'" in page
+    assert "Summary against the targets" in page
+    assert "lateral error RMS (ground truth)" in page  # a human name, with its unit column
+    assert "<td>cm</td>" in page
+    assert "issue 5" in page  # where the targets come from
+    assert "{" not in page.split("<body>", 1)[1]  # no raw dict or JSON in the page body
+    assert "http://" not in page
+    assert "https://" not in page
+    world = json.loads(paths["world"].read_text())
+    assert world["frame_id"] == "map"
+
+
+def test_summary_pass_fail_against_single_side_targets() -> None:
+    good = {"lateral_error_rms_m": 0.005, "lateral_error_max_m": 0.02, "heading_error_rms_deg": 0.6, "collisions": 0}
+    assert targets_for(good) is SINGLE_SIDE_TARGETS
+    page = summary_html(good)
+    assert page.count("PASS") == 4
+    assert "all targets met" in page
+    bad = {**good, "lateral_error_max_m": 0.07, "heading_error_rms_deg": float("nan")}
+    page = summary_html(bad)
+    assert page.count(">FAIL<") == 1
+    assert "no value" in page  # NaN is neither a pass nor a fail
+    assert "2 of 4 targets met" in page
+
+
+def test_summary_block_targets_and_baseline() -> None:
+    block = {"min_coverage": 0.97, "max_row_end_error_m": 0.3, "max_entry_lateral_error_m": 0.05, "false_row_ends": 0,
+             "collisions": 0, "lateral_error_rms_m": 0.006}
+    assert targets_for(block) is BLOCK_TARGETS
+    base = {"scenario": "default", "controller": "thesis", "filter": "none", "seed": 0, "min_coverage": 0.5,
+            "max_entry_lateral_error_m": 0.1}
+    page = summary_html(block, base)
+    assert "thesis baseline" in page
+    assert "controller thesis" in page
+    assert "97" in page
+    assert "&gt;= 95" in page
+    assert ">FAIL<" in page  # the row end error 0.3 m > 0.25 m
+    assert "0.50x, better" in page  # entry error 5 cm against the baseline's 10 cm
+
+
+def test_metrics_html_nested_values_are_readable() -> None:
+    metrics = {"time_per_action_s": {"goStraight": 19.8, "goCloser": 0.2}, "unknown_speed_mps": 0.5,
+               "row_sides": [{"name": "row0.left", "coverage": 1.0, "row_end_error_m": 0.03}],
+               "collision_events": [], "mission_complete": True}
+    page = metrics_html(metrics)
+    assert "goStraight 19.8 s, goCloser 0.2 s" in page
+    assert "unknown speed" in page
+    assert "m/s" in page
+    assert "<table class='inner'>" in page
+    assert "row0.left" in page
+    assert "coverage (%)" in page
+    assert "none" in page
+    assert "yes" in page
+    assert metric_name("lateral_error_rms_m") == ("lateral error RMS (ground truth)", "cm", 100.0)
