@@ -29,7 +29,7 @@ SKIPS = (
     ("--ros", "needs ROS 1 and a roscore (tests/ros run the nodes)"),
     ("vinerow teleop", "needs a gamepad device"),
 )
-SHORT = {"sim": "--max-time 5", "compare": "--max-time 3"}
+SHORT = {"sim": "--max-time 5", "compare": "--max-time 2"}
 
 
 def bash_lines(text: str) -> list[str]:
