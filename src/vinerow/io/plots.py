@@ -322,7 +322,7 @@ def figure_replay(frames: Sequence[Any], bag_name: str, path: Path) -> Path:
     names = sorted({f.decision for f in frames})
     ax.plot(t, [names.index(f.decision) for f in frames], drawstyle="steps-post", color="k")
     ax.set_yticks(range(len(names)), names)
-    ax.set_ylabel("decision")
+    ax.set_ylabel("controller decision")
     ax.set_xlabel(f"time from the first frame (s; first stamp {t0:.3f} s)")
     ax.grid(alpha=0.3)
     fig.suptitle(f"Measured and filtered angle and distance (thesis Fig. 4.7): {bag_name}")
