@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -30,6 +30,14 @@ import numpy as np
 from matplotlib.patches import Polygon
 
 from vinerow.errors import InputError
+
+if TYPE_CHECKING:
+    from vinerow.estimation.odometry import OdometryResult
+    from vinerow.io.replay import ReplayFrame
+    from vinerow.sim.loop import SimResult
+    from vinerow.sim.world import World
+    from vinerow.terramechanics.soils import Soil
+    from vinerow.terramechanics.wheel import WheelModel
 
 DECISION_COLORS = {
     "goStraight": "#4c72b0", "goCloser": "#dd8452", "goFurther": "#55a868", "rightRot": "#c44e52",
@@ -95,7 +103,7 @@ def _fit_y(ax: Any, measured: Any, truth: Any, filtered: Any, unit: str) -> None
 # --- vinerow sim --------------------------------------------------------------------------------
 
 
-def plot_map(world: Any, ax: Any, results: Sequence[Any] = (), labels: Sequence[str] = ()) -> None:
+def plot_map(world: World, ax: Any, results: Sequence[SimResult] = (), labels: Sequence[str] = ()) -> None:
     """The vineyard from above (map frame): canopy slabs (gaps left open), posts, the followed face, trajectories."""
     for r in range(len(world.spec.rows)):
         left, right = world.face(r, "left"), world.face(r, "right")
@@ -135,7 +143,7 @@ def plot_map(world: Any, ax: Any, results: Sequence[Any] = (), labels: Sequence[
     legend_outside(ax)
 
 
-def figure_map(result: Any, path: Path) -> Path:
+def figure_map(result: SimResult, path: Path) -> Path:
     """The trajectory over the vineyard map and the ground-truth lateral error over time."""
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(10, 8), gridspec_kw={"height_ratios": [2, 1]})
     plot_map(result.world, ax, [result])
@@ -149,7 +157,7 @@ def figure_map(result: Any, path: Path) -> Path:
     return save(fig, path)
 
 
-def figure_distance_angle(result: Any, path: Path) -> Path:
+def figure_distance_angle(result: SimResult, path: Path) -> Path:
     """Measured and filtered distance and angle over time (thesis Fig. 4.7 style), with ground truth."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     d_des = result.world.spec.follow.distance_m
@@ -187,7 +195,7 @@ def _spans(t: np.ndarray, labels: Sequence[str]) -> list[tuple[str, float, float
     return out
 
 
-def figure_timeline(result: Any, path: Path) -> Path:
+def figure_timeline(result: SimResult, path: Path) -> Path:
     """The controller's action and the steering mode over time, as coloured bars."""
     fig, ax = plt.subplots(figsize=(10, 2.6))
     seen: set[str] = set()
@@ -252,7 +260,7 @@ def figure_compare(rows: Sequence[dict[str, Any]], path: Path) -> Path:
 # --- vinerow odom -------------------------------------------------------------------------------
 
 
-def figure_odometry(result: Any, path: Path) -> Path:
+def figure_odometry(result: OdometryResult, path: Path) -> Path:
     """The dead-reckoned path (odom frame, starting at 0, 0, 0) with its start and end."""
     fig, ax = plt.subplots(figsize=(6, 6))
     ax.plot(result.path[:, 0], result.path[:, 1], "-", lw=1.2, label="odometry")
@@ -270,7 +278,7 @@ def figure_odometry(result: Any, path: Path) -> Path:
 # --- vinerow terra ------------------------------------------------------------------------------
 
 
-def figure_slip_curves(path: Path, soil: Any, radius_m: float, width_m: float, load_n: float, model: Any,
+def figure_slip_curves(path: Path, soil: Soil, radius_m: float, width_m: float, load_n: float, model: WheelModel,
                        slip: float | None = None) -> Path:
     """Drawbar pull, driving torque and sinkage of one wheel against slip from 0 to 0.6 into ``path``."""
     from vinerow.terramechanics.wheel import wheel_forces
@@ -300,7 +308,7 @@ def figure_slip_curves(path: Path, soil: Any, radius_m: float, width_m: float, l
 # --- vinerow replay -----------------------------------------------------------------------------
 
 
-def figure_replay(frames: Sequence[Any], bag_name: str, path: Path) -> Path:
+def figure_replay(frames: Sequence[ReplayFrame], bag_name: str, path: Path) -> Path:
     """Thesis Fig. 4.7 of a replayed bag: measured and filtered angle and distance, and the decisions."""
     t0 = frames[0].stamp_s
     t = np.array([f.stamp_s - t0 for f in frames])
