@@ -53,7 +53,7 @@ def test_import_vinerow_stays_cheap() -> None:
 
 @pytest.mark.parametrize("package", ["vinerow", "vinerow.perception", "vinerow.estimation", "vinerow.control",
                                      "vinerow.vehicle", "vinerow.terramechanics", "vinerow.sim", "vinerow.io",
-                                     "vinerow.ros", "vinerow.cli"])
+                                     "vinerow.ros", "vinerow.cli", "vinerow.sim.scenarios"])
 def test_every_package_exports_what_it_lists(package: str) -> None:
     import importlib
 

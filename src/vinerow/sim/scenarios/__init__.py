@@ -40,6 +40,11 @@ from vinerow.sim.metrics import (
 )
 from vinerow.sim.world import CanopySpec, Face, World, WorldSpec, block_spec
 
+__all__ = [
+    "COMPARE_SUITE", "CONTROLLERS", "FILTERS", "SCENARIOS", "Scenario", "block_faces", "block_sides",
+    "build_pipeline", "get_scenario", "run_scenario",
+]
+
 CONTROLLERS = ("thesis", "tracking")
 FILTERS = ("thesis", "cv", "none")
 
