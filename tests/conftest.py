@@ -1,24 +1,15 @@
-"""Shared pytest fixtures: paths to the shared real data, a seeded generator."""
+"""Shared pytest fixtures: the real PCL frames (``shared_data``, from tests/shared_data.py), a seeded generator."""
 
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from shared_data import shared_data  # noqa: F401 - the fixture: ../shared/data, a download, or a skip
+
 os.environ.setdefault("MPLBACKEND", "Agg")
-
-REPO_ROOT = Path(__file__).resolve().parents[1]
-SHARED_DATA = REPO_ROOT.parent / "shared" / "data"
-
-
-@pytest.fixture(scope="session")
-def shared_data() -> Path:
-    """``../shared/data`` beside the checkout (CI has it too; never skipped)."""
-    assert SHARED_DATA.is_dir(), f"shared data folder missing: {SHARED_DATA}"
-    return SHARED_DATA
 
 
 @pytest.fixture

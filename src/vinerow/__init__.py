@@ -14,11 +14,15 @@ See docs/architecture.md.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
+from vinerow._runtime import configure_numba_cache, package_version
 
-try:
-    __version__ = version("vinerow")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-    __version__ = "0.0.0+unknown"
+configure_numba_cache()  # before any vinerow module imports numba: its disk cache goes to a per-user folder
 
 __all__ = ["__version__"]
+
+
+def __getattr__(name: str) -> str:
+    """``vinerow.__version__``, looked up on first use (importlib.metadata costs ``vinerow --help`` its speed)."""
+    if name == "__version__":
+        return package_version()
+    raise AttributeError(f"module 'vinerow' has no attribute {name!r}")

@@ -61,8 +61,26 @@ def test_loop_drives_the_sim_forward_after_the_handshake() -> None:
     assert "x=" in text
 
 
-def test_teleop_needs_sim_and_a_device(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["teleop"]) == 2
+def test_teleop_drives_the_sim_unless_a_device_is_named_without_it(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["teleop", "--device", "/dev/input/does-not-exist"]) == 2
     assert "--sim" in capsys.readouterr().err
     assert main(["teleop", "--sim", "--device", "/dev/input/does-not-exist"]) == 2
     assert "gamepad" in capsys.readouterr().err
+
+
+def test_teleop_without_sim_or_device_drives_the_sim(monkeypatch: pytest.MonkeyPatch,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    import vinerow.io.gamepad as gamepad
+
+    opened: list[str | None] = []
+
+    def fake_open(path: str | None, layout: object) -> ScriptedPad:
+        opened.append(path)
+        pad = ScriptedPad()
+        pad.path = "scripted"  # type: ignore[attr-defined]
+        return pad
+
+    monkeypatch.setattr(gamepad, "open_gamepad", fake_open)
+    assert main(["teleop", "--duration", "0.05", "--print-hz", "100"]) == 0
+    assert opened == [None]  # the first gamepad found, driving the simulator
+    assert "gamepad scripted" in capsys.readouterr().err

@@ -110,7 +110,7 @@ def test_collision_geometry(short_world: World) -> None:
 
 
 def test_scenarios_and_bad_names() -> None:
-    assert get_scenario("default").controller == "thesis"
+    assert (get_scenario("default").controller, get_scenario("default").filter) == ("tracking", "cv")
     with pytest.raises(ConfigError, match="unknown scenario"):
         get_scenario("moon")
     w = World.from_spec(block_spec(seed=0, rows=1, length_m=4.0))
@@ -123,8 +123,9 @@ def test_scenarios_and_bad_names() -> None:
 
 
 def test_thesis_chain_runs(short_world: World) -> None:
-    res = run_scenario("default", world=short_world, max_time_s=12.0, camera=SMALL)
-    assert res.metrics["controller"] == "thesis"
+    res = run_scenario("default", world=short_world, controller="thesis", filter_name="thesis", max_time_s=12.0,
+                       camera=SMALL)
+    assert (res.metrics["controller"], res.metrics["filter"]) == ("thesis", "thesis")
     assert res.metrics["collisions"] == 0
     assert set(res.decision) <= {"goStraight", "goCloser", "goFurther", "rightRot", "leftRot", "slow", "stop"}
     # the thesis filter starts at d = 1.5 m (B.7 x0): it first moves closer, in side mode

@@ -27,36 +27,47 @@ follower: a ray-cast RealSense D435 (640x480 at 30 Hz, noise growing with z^2, d
 optional outdoor artefacts), the plane fit, a Kalman filter, a controller, the control-joy
 arbiter (10 Hz) and the 4WS vehicle (100 Hz physics).  Time is simulated, never slept; the
 same --seed gives the same run.  With no arguments: the default scenario (follow the left face
-of row 0 of a 4-row block to its end at 0.6 m, firm soil, thesis filter and controller), a
-progress bar on stderr, a metrics table on stdout and a report in ./vinerow-sim/."""
+of row 0 of a 4-row block to its end at 0.6 m, firm soil) with vinerow's best chain, the
+tracking controller and the constant-velocity Kalman filter (tracking/cv), a progress bar on
+stderr, a metrics table on stdout and a report in ./vinerow-sim/.  The faithful reproduction of
+the thesis is --controller thesis --filter thesis (B.4 controller, B.7 filter); --baseline runs
+it beside the chosen chain on the same world and seed and prints both columns."""
+
+# `vinerow sim --help` lists these without importing the simulator (tests/cli/test_cli_sim.py checks them
+# against vinerow.sim.scenarios.SCENARIOS).
+SCENARIO_NAMES = ("default", "straight", "curved", "gaps", "noisy", "dropouts", "sun", "block", "block_gaps",
+                  "endurance", "endurance_clean", "soft", "soft-sand")
+BASELINE = ("thesis", "thesis")  # controller, filter: the thesis's own chain
 
 EPILOG = """\
 scenarios: {scenarios}
 
 examples:
-  vinerow sim
+  vinerow sim                                         # tracking/cv on the default scenario
+  vinerow sim --baseline                              # and the thesis chain beside it
+  vinerow sim --controller thesis --filter thesis     # the thesis, reproduced
   vinerow sim --scenario curved --controller tracking --filter cv --speed 0.5 --seed 3 --out runs/curved
   vinerow sim --world my_block.json --json
   vinerow sim --scenario block --controller mission   # whole block (row ends, headland turns)
 
 --out DIR writes trajectory.csv (t,x,y,yaw,mode,... ground truth, world frame), world.json (the world
 with every canopy face polyline and the followed face), metrics.json, trajectory.png,
-distance_angle.png, timeline.png and report.html.  A bad --out (a file, an unwritable place) is refused
-before the run.  The progress bar goes to stderr: on a terminal it redraws in place; in a log or a pipe
-it writes a line at most every 15 s.
+distance_angle.png, timeline.png and report.html (with --baseline, the baseline's in DIR/baseline/).
+A bad --out (a file, an unwritable place) is refused before the run.  The progress bar (with the time
+left) goes to stderr: on a terminal it redraws in place; in a log or a pipe it writes a line at most
+every 15 s.  The first run compiles the kernels (about 20 s, said on stderr); later runs load them
+from the cache (~/.cache/vinerow/numba).
 
 exit status: 0 run completed, 1 the robot collided, 2 bad input (unknown name, bad world file, bad --out),
 130 interrupted (Ctrl-C; nothing is written)."""
 
 
 def register(subparsers: Any) -> None:
-    from vinerow.sim.scenarios import SCENARIOS
-
     p = subparsers.add_parser(
         "sim",
         help="closed-loop simulation of the row follower in a virtual vineyard",
         description=DESCRIPTION,
-        epilog=EPILOG.format(scenarios=", ".join(SCENARIOS)),
+        epilog=EPILOG.format(scenarios=", ".join(SCENARIO_NAMES)),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--scenario", default="default", metavar="NAME", help="built-in scenario (default: default)")
@@ -70,8 +81,13 @@ def register(subparsers: Any) -> None:
                    help="a world file (JSON, docs/world-format.md) instead of the scenario's world")
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="thesis | tracking | mission (tracking with row ends and headland turns over every row "
-                        "side; default: the scenario's)")
-    p.add_argument("--filter", default=None, metavar="NAME", help="thesis | cv | none (default: the scenario's)")
+                        "side; default: the scenario's, tracking for the default scenario; thesis with --filter "
+                        "thesis is the thesis's own chain)")
+    p.add_argument("--filter", default=None, metavar="NAME",
+                   help="thesis | cv | none (default: the scenario's, cv for the default scenario)")
+    p.add_argument("--baseline", action="store_true",
+                   help="also run the thesis chain (--controller thesis --filter thesis) on the same world and "
+                        "seed and print both columns (single-row scenarios)")
     p.add_argument("--speed", type=positive_float, default=None, metavar="M_PER_S",
                    help="forward speed of the controller (default: thesis 0.2, tracking 0.5)")
     p.add_argument("--max-time", type=positive_float, default=None, metavar="S",
@@ -85,31 +101,67 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
+CONTROLLER_TEXT = {"tracking": "tracking controller", "thesis": "thesis controller B.4",
+                   "mission": "mission: tracking controller, row ends, headland turns"}
+FILTER_TEXT = {"cv": "constant-velocity Kalman filter with odometry", "thesis": "thesis filter B.7",
+               "none": "no filter"}
+
+
 def run(args: argparse.Namespace) -> int:
     if args.ros:  # docs/ros.md: the simulator bridge lives in vinerow.ros
         from vinerow.cli.ros import run_sim_bridge
 
         return run_sim_bridge(args)
+    from vinerow._runtime import compile_notice
     from vinerow.io.report import write_run
     from vinerow.sim.metrics import metrics_table
-    from vinerow.sim.scenarios import CONTROLLERS, FILTERS, get_scenario, run_scenario
+    from vinerow.sim.scenarios import CONTROLLERS, FILTERS, get_scenario
     from vinerow.sim.world import load_world
 
     # Everything that can be refused is refused before the run: a bad name or --out costs nothing.
-    get_scenario(args.scenario)
+    scenario = get_scenario(args.scenario)
     check_choice(args.controller, (*CONTROLLERS, "mission"), "controller", "--controller")
     check_choice(args.filter, FILTERS, "filter", "--filter")
+    if args.baseline and (scenario.mission or args.controller == "mission"):
+        raise InputError(f"--baseline: the thesis chain follows one row side; {args.scenario!r} with "
+                         f"--controller {args.controller or scenario.controller} is a whole-block mission")
     warn_speed_above_limit("sim", args.speed)
     world = _load_world(args.world, load_world) if args.world is not None else None
     out_dir: Path | None = args.out if args.out is not None else (None if args.json else DEFAULT_OUT)
     if out_dir is not None:
         check_out_dir(out_dir)
+    compile_notice("sim")
+    result = _simulate(args, world, args.controller, args.filter, "simulating")
+    baseline = _simulate(args, world, *BASELINE, "baseline") if args.baseline else None
+    paths = write_run(result, out_dir) if out_dir is not None else {}
+    if baseline is not None and out_dir is not None:
+        write_run(baseline, out_dir / "baseline")
+    if args.json:
+        print_json(result.metrics if baseline is None else {**result.metrics, "baseline": baseline.metrics})
+    else:
+        print(chain_line(result.metrics, "chain"))
+        if baseline is None:
+            print(metrics_table(result.metrics))
+        else:
+            print(chain_line(baseline.metrics, "baseline"))
+            print(two_column_table(result.metrics, baseline.metrics, metrics_table))
+        if out_dir is not None:
+            print(f"\nreport: {paths['report'].resolve()}")
+            print(f"files:  {', '.join(p.name for p in paths.values())} in {out_dir.resolve()}")
+    return 1 if result.metrics.get("collisions", 0) else 0
+
+
+def _simulate(args: argparse.Namespace, world: Any, controller: str | None, filter_name: str | None,
+              label: str) -> Any:
+    """One closed-loop run of ``args.scenario`` with a progress bar (percent of the simulated time, ETA)."""
+    from vinerow.sim.scenarios import run_scenario
+
     bar = None
     progress = None
     # With --json stdout holds only the metrics; the bar (stderr) is shown then only to a person at a terminal.
     if not args.no_progress and (not args.json or sys.stderr.isatty()):
-        bar = progress_bar(total=100, desc="simulating", unit="%",
-                           bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}")
+        bar = progress_bar(total=100, desc=label, unit="%",
+                           bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
 
         def progress(t_s: float, total_s: float) -> None:
             assert bar is not None
@@ -117,21 +169,35 @@ def run(args: argparse.Namespace) -> int:
             if done > bar.n:
                 bar.update(done - bar.n)  # update() honours mininterval; refresh() would redraw every call
     try:
-        result = run_scenario(args.scenario, seed=args.seed, controller=args.controller, filter_name=args.filter,
-                              speed_mps=args.speed, world=world, max_time_s=args.max_time,
-                              full_frames=args.full_frames, progress=progress)
+        return run_scenario(args.scenario, seed=args.seed, controller=controller, filter_name=filter_name,
+                            speed_mps=args.speed, world=world, max_time_s=args.max_time,
+                            full_frames=args.full_frames, progress=progress)
     finally:
         if bar is not None:
             bar.close()
-    paths = write_run(result, out_dir) if out_dir is not None else {}
-    if args.json:
-        print_json(result.metrics)
-    else:
-        print(metrics_table(result.metrics))
-        if out_dir is not None:
-            print(f"\nreport: {paths['report'].resolve()}")
-            print(f"files:  {', '.join(p.name for p in paths.values())} in {out_dir.resolve()}")
-    return 1 if result.metrics.get("collisions", 0) else 0
+
+
+def chain_line(metrics: dict[str, Any], role: str) -> str:
+    """``chain: tracking/cv (tracking controller, constant-velocity Kalman filter with odometry)``."""
+    ctrl, filt = str(metrics.get("controller")), str(metrics.get("filter"))
+    text = f"{role}: {ctrl}/{filt} ({CONTROLLER_TEXT.get(ctrl, ctrl)}, {FILTER_TEXT.get(filt, filt)})"
+    if (ctrl, filt) == BASELINE:
+        return text + ", the thesis reproduced"
+    return text
+
+
+def two_column_table(main: dict[str, Any], baseline: dict[str, Any], metrics_table: Any) -> str:
+    """The metrics of two runs side by side, each value formatted as ``metrics_table`` formats it."""
+    def cell(metrics: dict[str, Any], key: str) -> str:
+        return metrics_table({key: metrics[key]})[len(key):].strip() if key in metrics else "-"
+
+    keys = [*main, *(k for k in baseline if k not in main)]
+    rows = [(k, cell(main, k), cell(baseline, k)) for k in keys]
+    head = ("", f"{main.get('controller')}/{main.get('filter')}",
+            f"baseline {baseline.get('controller')}/{baseline.get('filter')}")
+    w0 = max(len(r[0]) for r in [head, *rows])
+    w1 = max(len(r[1]) for r in [head, *rows])
+    return "\n".join(f"{k:<{w0}}  {a:<{w1}}  {b}".rstrip() for k, a, b in [head, *rows])
 
 
 def _load_world(path: Path, load_world: Any) -> Any:

@@ -30,14 +30,14 @@ The pose is printed a few times a second; Ctrl-C ends.  Needs the `evdev` packag
 
 EPILOG = """\
 examples:
-  vinerow teleop --sim                                  # the first gamepad found under /dev/input
+  vinerow teleop                                        # the simulator, the first gamepad under /dev/input
   vinerow teleop --sim --device /dev/input/event5 --usb
   vinerow teleop --sim --duration 60 --print-hz 5
 
 Status line: t, pose (x, y, yaw), steering mode, speed, steering angle, flags [A auto, R recording,
 L light, T wheels turning] and the arbiter's state (armed or not, and why).
 
-exit status: 0 ended (Ctrl-C or --duration), 2 no --sim, no gamepad, evdev missing, bad arguments."""
+exit status: 0 ended (Ctrl-C or --duration), 2 --device without --sim, no gamepad, evdev missing, bad arguments."""
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -48,7 +48,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--sim", action="store_true", help="drive the simulated robot (the only target so far)")
+    parser.add_argument("--sim", action="store_true",
+                        help="drive the simulated robot (the only target so far; the default without --device)")
     parser.add_argument("--device", metavar="PATH", help="evdev device, e.g. /dev/input/event5 (default: first pad)")
     parser.add_argument("--usb", action="store_true", help="xpad (USB) axis layout instead of the Bluetooth one")
     parser.add_argument("--estop-button", type=int, default=3, metavar="N",
@@ -113,8 +114,9 @@ def teleop_loop(
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.sim:
-        raise ConfigError("only --sim is supported: on the robot, run the ROS control node (vinerow ros)")
+    if not args.sim and args.device is not None:  # no --device names no robot either: the simulator it is
+        raise ConfigError("--device without --sim: teleop drives only the simulator (add --sim); on the robot, "
+                          "run the ROS control node (vinerow ros)")
     from vinerow.io.gamepad import XPAD_USB_LAYOUT, EvdevLayout, open_gamepad
 
     layout = XPAD_USB_LAYOUT if args.usb else EvdevLayout()

@@ -2,7 +2,8 @@
 
 ``default``: the 4-row block (rows 2.5 m apart, 30 m long, posts every 5 m),
 the robot follows row 0's left face from its start to its end at 0.6 m on
-firm soil with the thesis chain (B.3 plane, B.7 filter, B.4 controller).
+firm soil with the best chain (tracking controller, CV filter); the thesis
+chain (B.7 filter, B.4 controller) is ``controller="thesis", filter_name="thesis"``.
 ``block``: the whole block, every row side, with the mission controller
 (row ends, headland turns; ``vinerow.control.rows``).  The others are the
 suite of ``vinerow compare``: ``straight``, ``curved``, ``gaps``, ``noisy``
@@ -92,7 +93,8 @@ def _endurance_clean(seed: int) -> WorldSpec:
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
-        Scenario("default", "follow row 0's left face to its end at 0.6 m, firm soil, thesis chain", _block),
+        Scenario("default", "follow row 0's left face to its end at 0.6 m, firm soil, tracking/cv", _block,
+                 controller="tracking", filter="cv"),
         Scenario("straight", "straight 30 m row, clean canopy", lambda seed: block_spec(seed=seed, name="straight")),
         Scenario("curved", "rows bent sideways by 1.5 m over 30 m",
                  lambda seed: block_spec(seed=seed, curvature_m=1.5, name="curved")),
