@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from vinerow.cli import COMMANDS, build_parser
+from vinerow.cli import COMMANDS, SUMMARIES, build_parser
 
 ROOT = Path(__file__).resolve().parents[2]
 DOC = (ROOT / "docs" / "cli.md").read_text()
@@ -37,3 +37,11 @@ def test_every_help_has_a_description_and_examples(name: str) -> None:
     assert sub.description
     assert "example" in (sub.epilog or "")
     assert f"`vinerow {name}" in README  # one example each in the README's Commands table
+
+
+def test_top_level_summaries_are_the_commands_own() -> None:
+    """`vinerow --help` lists SUMMARIES without importing the modules: each must be the line its module registers."""
+    parser = build_parser()
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    registered = {a.dest: a.help for a in action._choices_actions}
+    assert registered == {name: SUMMARIES[name] for name in COMMANDS}
