@@ -2,9 +2,10 @@
 
     taskset -c 0,1 .venv/bin/python bench/sim.py [--max-time S] [--seed N] [--full-frames] [--parallel]
 
-Runs the default scenario (the thesis chain follows row 0's left face of the
-4-row block to its end: 640x480 depth frames at 30 Hz, 100 Hz physics,
-10 Hz arbiter) once after a warm-up (numba compile) and prints:
+Runs the default scenario with the thesis chain, named (the scenario's own is
+tracking/cv), along row 0's left face of the 4-row block to its end (640x480
+depth frames at 30 Hz, 100 Hz physics, 10 Hz arbiter) once after a warm-up
+(numba compile) and prints:
 
 - simulated time, wall time and their ratio (the target is >= 5x real time),
   and the process CPU time with its ratio (what an idle core gives: on this
@@ -66,7 +67,8 @@ def _instrumented_run(seed: int, max_time_s: float | None, full_frames: bool) ->
 
     sc.build_pipeline = build
     try:
-        result = run_scenario("default", seed=seed, max_time_s=max_time_s, full_frames=full_frames)
+        result = run_scenario("default", seed=seed, controller="thesis", filter_name="thesis", max_time_s=max_time_s,
+                              full_frames=full_frames)
     finally:
         sc.build_pipeline = original
     return result, bucket
@@ -81,7 +83,7 @@ def main() -> None:
     args = parser.parse_args()
 
     # warm-up: compile every kernel (numba caches them on disk too)
-    run_scenario("default", seed=args.seed, max_time_s=1.0)
+    run_scenario("default", seed=args.seed, controller="thesis", filter_name="thesis", max_time_s=1.0)
 
     cpu0 = time.process_time()
     result, bucket = _instrumented_run(args.seed, args.max_time, args.full_frames)

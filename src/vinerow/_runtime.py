@@ -20,11 +20,13 @@ first run compiles for about 20 s on 2 cores before any progress shows;
 from __future__ import annotations
 
 import functools
-import hashlib
 import os
 import sys
-from collections.abc import Iterable, Mapping, MutableMapping
-from typing import TextIO
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # typing's and hashlib's imports cost start-up time: only what the checker needs here
+    from collections.abc import Iterable, Mapping, MutableMapping
+    from typing import TextIO
 
 CACHE_ENV = "NUMBA_CACHE_DIR"
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
@@ -95,6 +97,8 @@ def configure_numba_cache(environ: MutableMapping[str, str] = os.environ) -> str
 def _cache_subdir(cache_dir: str, source: str) -> str:
     """numba's folder for a source file's kernels under ``NUMBA_CACHE_DIR`` (numba.core.caching, the
     user-provided locator): ``<parent folder name>_<sha1 of the source's folder>``."""
+    import hashlib
+
     folder = os.path.dirname(os.path.abspath(source))
     digest = hashlib.sha1(folder.encode()).hexdigest()  # numba's own path scheme (not for security)
     return os.path.join(cache_dir, f"{os.path.basename(folder)}_{digest}")
