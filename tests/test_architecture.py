@@ -27,8 +27,9 @@ LAYERS: dict[str, int] = {
     "cli": 6,  # the command line may start the ROS nodes (vinerow ros)
     "__main__": 7,
     "__init__": 0,
+    "_runtime": 0,  # process set-up before numba loads (its cache folder); standard library only
 }
-ZERO_ORDER = {"errors": 0, "checks": 1, "records": 1, "config": 1, "geometry": 2}
+ZERO_ORDER = {"_runtime": 0, "errors": 0, "checks": 1, "records": 1, "config": 1, "geometry": 2}
 ROS_MODULES = {"rospy", "roslib", "rosbag", "tf2_ros", "tf2_py", "genpy", "roslaunch", "rosgraph",
                "sensor_msgs", "std_msgs", "geometry_msgs", "nav_msgs", "tf"}
 
