@@ -123,8 +123,8 @@ def run(args: argparse.Namespace) -> int:
     check_choice(args.controller, (*CONTROLLERS, "mission"), "controller", "--controller")
     check_choice(args.filter, FILTERS, "filter", "--filter")
     if args.baseline and (scenario.mission or args.controller == "mission"):
-        raise InputError(f"--baseline: the thesis chain follows one row side; {args.scenario!r} with "
-                         f"--controller {args.controller or scenario.controller} is a whole-block mission")
+        what = f"scenario {args.scenario!r}" if scenario.mission else "--controller mission"
+        raise InputError(f"--baseline: the thesis chain follows one row side; {what} is a whole-block mission")
     warn_speed_above_limit("sim", args.speed)
     world = _load_world(args.world, load_world) if args.world is not None else None
     out_dir: Path | None = args.out if args.out is not None else (None if args.json else DEFAULT_OUT)
