@@ -20,7 +20,7 @@ from vinerow.cli import main
 from vinerow.io.bags import write_cloud_bag
 
 ROOT = Path(__file__).resolve().parents[2]
-PCD = ROOT.parent / "shared" / "data" / "sac_plane_test.pcd"
+SAC = "sac_plane_test.pcd"  # one of the real frames of the shared_data fixture (tests/shared_data.py)
 TERRA = ["terra", "--soil", "sandy loam", "--radius", "0.13", "--width", "0.08", "--load", "147", "--slip", "0.2"]
 
 
@@ -163,7 +163,7 @@ def test_replay_default_out_beside_the_bag(tmp_path: Path, capsys: pytest.Captur
 @pytest.mark.parametrize("flag", ["--crop-z", "--crop-y"])
 def test_reversed_crop_range_names_the_flag(cmd: str, flag: str, tmp_path: Path,
                                             capsys: pytest.CaptureFixture[str]) -> None:
-    target = str(PCD) if cmd == "plane" else str(small_bag(tmp_path / "r.bag"))
+    target = str(tmp_path / SAC) if cmd == "plane" else str(small_bag(tmp_path / "r.bag"))  # refused before reading
     assert main([cmd, target, flag, "1.0", "0.1", "--json"]) == 2
     one_line_error(capsys, flag, "min < max")
 
@@ -251,11 +251,12 @@ def test_pipe_into_head_exits_0_without_traceback() -> None:
 
 # ---- plane with several files --------------------------------------------------------------------------------
 
-def test_plane_several_files_one_json_object_and_no_file_lost(tmp_path: Path,
+def test_plane_several_files_one_json_object_and_no_file_lost(tmp_path: Path, shared_data: Path,
                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    pcd = shared_data / SAC
     bad = tmp_path / "garbled.pcd"
     bad.write_text("not a pcd\n")
-    assert main(["plane", str(PCD), str(bad), str(PCD), "--json"]) == 2
+    assert main(["plane", str(pcd), str(bad), str(pcd), "--json"]) == 2
     cap = capsys.readouterr()
     assert cap.out.count("\n") == 1
     import json
@@ -263,7 +264,7 @@ def test_plane_several_files_one_json_object_and_no_file_lost(tmp_path: Path,
     res = json.loads(cap.out)
     assert res["failed"] == 1
     files = res["files"]
-    assert [f["file"] for f in files] == [str(PCD), str(bad), str(PCD)]
+    assert [f["file"] for f in files] == [str(pcd), str(bad), str(pcd)]
     assert files[0]["inliers"] > 0
     assert files[2]["inliers"] == files[0]["inliers"]
     assert files[1]["normal"] is None
@@ -273,8 +274,9 @@ def test_plane_several_files_one_json_object_and_no_file_lost(tmp_path: Path,
     assert "garbled.pcd" in cap.err
 
 
-def test_plane_several_good_files_summaries(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["plane", str(PCD), str(PCD)]) == 0
+def test_plane_several_good_files_summaries(shared_data: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pcd = shared_data / SAC
+    assert main(["plane", str(pcd), str(pcd)]) == 0
     assert capsys.readouterr().out.count("plane n =") == 2
 
 
