@@ -11,9 +11,10 @@ one line and status 130, and a closed pipe (``vinerow ... | head -1``) ends
 quietly with status 0.
 
 Start-up is lazy: :func:`main` imports only the module of the command it runs
-(``vinerow --help`` lists the commands from :data:`SUMMARIES` and imports none),
-and the modules import numpy, numba, scipy and matplotlib inside their
-functions, so ``vinerow CMD --help`` stays well under a second.
+(``vinerow --help`` lists the commands from :data:`SUMMARIES` and imports none).
+A command module keeps numba, scipy and matplotlib (and the simulator) out of
+its top-level imports and ``register``, as ``sim`` and ``terra`` do, so that
+``vinerow CMD --help`` stays well under a second (tests/cli/test_cli_startup.py).
 """
 
 from __future__ import annotations
