@@ -81,13 +81,12 @@ def register(subparsers: Any) -> None:
                    help="a world file (JSON, docs/world-format.md) instead of the scenario's world")
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="thesis | tracking | mission (tracking with row ends and headland turns over every row "
-                        "side; default: the scenario's, tracking for the default scenario; thesis with --filter "
-                        "thesis is the thesis's own chain)")
-    p.add_argument("--filter", default=None, metavar="NAME",
-                   help="thesis | cv | none (default: the scenario's, cv for the default scenario)")
+                        "side; default: the scenario's)")
+    p.add_argument("--filter", default=None, metavar="NAME", help="thesis | cv | none (default: the scenario's)")
     p.add_argument("--baseline", action="store_true",
                    help="also run the thesis chain (--controller thesis --filter thesis) on the same world and "
-                        "seed and print both columns (single-row scenarios)")
+                        "seed and print both columns (single-row scenarios; the default scenario's own chain is "
+                        "tracking/cv)")
     p.add_argument("--speed", type=positive_float, default=None, metavar="M_PER_S",
                    help="forward speed of the controller (default: thesis 0.2, tracking 0.5)")
     p.add_argument("--max-time", type=positive_float, default=None, metavar="S",
