@@ -21,13 +21,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
-try:
-    __version__ = version("vinerow")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-    __version__ = "0.0.0+unknown"
+from vinerow._runtime import configure_numba_cache, package_version
+
+configure_numba_cache()  # before any vinerow module imports numba: its disk cache goes to a per-user folder
 
 
 def lazy_exports(package: str, exports: Mapping[str, str]) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
@@ -58,7 +56,6 @@ _EXPORTS = {
     "PipelineConfig": "vinerow.pipeline",
     "ThesisKalman": "vinerow.estimation.filters",
     "ConstantVelocityKalman": "vinerow.estimation.filters",
-    "make_filter": "vinerow.estimation.filters",
     "odometry_from_lines": "vinerow.estimation.odometry",
     "load_world": "vinerow.sim.world",
     "World": "vinerow.sim.world",
@@ -86,7 +83,6 @@ __all__ = [
     "fit_plane",
     "lazy_exports",
     "load_world",
-    "make_filter",
     "odometry_from_lines",
     "read_pcd",
     "run_scenario",
@@ -97,5 +93,7 @@ _getattr, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 
 def __getattr__(name: str) -> Any:
-    """The exported name ``name``, its module imported on first use."""
+    """The exported name ``name``, its module imported on first use; ``__version__`` looked up when asked."""
+    if name == "__version__":
+        return package_version()
     return _getattr(name)
