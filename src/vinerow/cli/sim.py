@@ -132,7 +132,8 @@ def run(args: argparse.Namespace) -> int:
     compile_notice("sim")
     result = _simulate(args, world, args.controller, args.filter, "simulating")
     baseline = _simulate(args, world, *BASELINE, "baseline") if args.baseline else None
-    paths = write_run(result, out_dir) if out_dir is not None else {}
+    paths = (write_run(result, out_dir, baseline_metrics=baseline.metrics if baseline is not None else None)
+             if out_dir is not None else {})
     if baseline is not None and out_dir is not None:
         write_run(baseline, out_dir / "baseline")
     if args.json:
