@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bz2
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from vinerow.io.bags import (
     storage_of,
     write_cloud_bag,
 )
+from vinerow.io.bags import STORAGES as BAG_STORAGES
 from vinerow.io.pointcloud import FieldSpec, decode_pointcloud2, decode_xyz, encode_xyz
 
 STORAGES = [("ros1", "run.bag"), ("sqlite3", "run_db3"), ("mcap", "run.mcap")]
@@ -303,3 +305,80 @@ def test_unclosed_rosbag_record_file_is_salvaged(tmp_path: Path) -> None:
     report, it = open_clouds(active)
     assert len([f for f in it if f.points is not None]) >= 4
     assert report.salvaged
+
+
+# --- the storage table ------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("storage", "name"), STORAGES)
+def test_every_storage_entry_detects_and_reads_its_own_bag(tmp_path: Path, storage: str, name: str) -> None:
+    entry = BAG_STORAGES[storage]  # type: ignore[index]  # a str, not the Storage literal
+    assert entry.name == storage
+    bag = write_cloud_bag(tmp_path / name, _frames(3), storage=entry.name)
+    assert storage_of(bag) == storage
+    assert storage_of(_storage_file(bag)) == storage  # the storage file alone as well
+    frames = list(read_clouds(_storage_file(bag)))
+    assert [f.index for f in frames] == [0, 1, 2]
+    assert all(f.points is not None and f.points.shape == (6, 8, 3) for f in frames)
+
+
+def test_every_storage_file_suffix_is_detected_and_others_are_not(tmp_path: Path) -> None:
+    for entry in BAG_STORAGES.values():
+        for suffix in entry.suffixes:
+            assert storage_of(tmp_path / f"x{suffix}") == entry.name
+    for name in ("x.txt", "x.bag2", "x.db", "x"):
+        with pytest.raises(BagError, match=r"unknown bag format \(expected .bag, .bag.active, .mcap, .db3 or a ROS 2"):
+            storage_of(tmp_path / name)
+    folder = tmp_path / "not_a_bag"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("x")
+    with pytest.raises(BagError, match=r"not_a_bag: a folder without .mcap or .db3 files is not a ROS 2 bag"):
+        open_clouds(folder)
+
+
+@pytest.mark.parametrize("name", ["run_db3", "run.mcap"])
+@pytest.mark.parametrize(
+    ("metadata", "match"),
+    [
+        ("rosbag2_bagfile_information: [garbled\n  : : :", "metadata.yaml: the ROS 2 bag metadata is not valid YAML"),
+        ("just a string", "metadata.yaml: not a ROS 2 bag metadata file"),
+        (None, "metadata.yaml: cannot read the ROS 2 bag metadata"),
+    ],
+)
+def test_unreadable_ros2_metadata_is_a_bag_error_naming_the_file(
+    tmp_path: Path, name: str, metadata: str | None, match: str
+) -> None:
+    bag = write_cloud_bag(tmp_path / name, _frames(2))
+    if metadata is None:
+        (bag / "metadata.yaml").unlink()
+    else:
+        (bag / "metadata.yaml").write_text(metadata)
+    with pytest.raises(BagError, match=match):
+        open_clouds(bag)
+    with pytest.raises(BagError, match=match):
+        bag_topics(bag)
+
+
+def test_truncated_mcap_inside_a_bag_folder_is_salvaged(tmp_path: Path) -> None:
+    bag = write_cloud_bag(tmp_path / "run.mcap", _frames(10, 24, 32))
+    f = _storage_file(bag)
+    f.write_bytes(f.read_bytes()[: int(f.stat().st_size * 0.55)])
+    report, it = open_clouds(bag)
+    got = [g for g in it if g.points is not None]
+    assert report.salvaged
+    assert 3 <= len(got) <= 6
+    assert [t.count for t in bag_topics(bag)] == [len(got)]
+
+
+def test_chunk_decompression_is_shared_and_reports_damage() -> None:
+    from vinerow.io.bags import BagReport, _decompress_chunk
+
+    report = BagReport(Path("x.bag"), "ros1", "")
+    data = b"records" * 10
+    assert _decompress_chunk("none", data, report) == data
+    assert _decompress_chunk("", data, report) == data
+    assert _decompress_chunk("bz2", bz2.compress(data), report) == data
+    assert _decompress_chunk("bz2", b"not bz2", report) is None
+    assert _decompress_chunk("brotli", data, report) is None
+    assert report.warnings[0].startswith("damaged bz2 chunk skipped")
+    assert report.warnings[1] == "chunk with unknown compression 'brotli' skipped"

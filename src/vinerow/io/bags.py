@@ -3,7 +3,9 @@
 Reads ROS 1 ``.bag`` files and ROS 2 bags (a folder with ``metadata.yaml``,
 or a single ``.db3`` or ``.mcap`` storage file) with the ``rosbags`` library
 and decodes their sensor_msgs/PointCloud2 messages with
-:mod:`vinerow.io.pointcloud`.
+:mod:`vinerow.io.pointcloud`.  Each storage format is one entry of
+:data:`STORAGES` (how to detect, open, salvage, decode and write it), as
+rosbags keeps its readers in ``STORAGE_PLUGINS``: a new format is a new entry.
 
 Damaged recordings are common on a field robot (the battery dies while
 ``rosbag record`` runs, leaving an unindexed ``.bag.active``).  When the
@@ -19,8 +21,9 @@ from __future__ import annotations
 
 import bz2
 import contextlib
+import dataclasses
 import struct
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -78,31 +81,10 @@ class _Raw:
     msgdef: str = ""
 
 
+_Item = tuple[int, str, str, Any]  # (time_ns, topic, msgtype, message) of a bag being written
+
+
 # --- helpers ----------------------------------------------------------------
-
-
-def storage_of(path: Path) -> Storage:
-    """The storage kind of a bag path (by suffix or folder contents); raises :class:`BagError`."""
-    if path.is_dir():
-        if any(path.glob("*.mcap")):
-            return "mcap"
-        if any(path.glob("*.db3")):
-            return "sqlite3"
-        raise BagError(f"{path}: a folder without .db3 or .mcap files is not a ROS 2 bag")
-    name = path.name
-    if name.endswith((".bag", ".bag.active")):
-        return "ros1"
-    if name.endswith(".db3"):
-        return "sqlite3"
-    if name.endswith(".mcap"):
-        return "mcap"
-    raise BagError(f"{path}: unknown bag format (expected .bag, .db3, .mcap or a ROS 2 bag folder)")
-
-
-def _typestore(storage: Storage) -> Any:
-    from rosbags.typesys import Stores, get_typestore
-
-    return get_typestore(Stores.ROS1_NOETIC if storage == "ros1" else Stores.ROS2_HUMBLE)
 
 
 def _normalize(msgtype: str) -> str:
@@ -124,6 +106,50 @@ def _frame_id(msg: Any) -> str:
         return str(msg.header.frame_id)
     except AttributeError:
         return ""
+
+
+# --- chunk decompression (shared by the sequential scanners) --------------------
+
+
+def _lz4(data: bytes) -> bytes:
+    from lz4.frame import decompress  # type: ignore[import-untyped]  # rosbags' own dependency
+
+    out: bytes = decompress(data)
+    return out
+
+
+def _zstd(data: bytes) -> bytes:
+    from backports import zstd  # rosbags' own dependency on Python < 3.14
+
+    out: bytes = zstd.decompress(data)
+    return out
+
+
+def _uncompressed(data: bytes) -> bytes:
+    return data
+
+
+# chunk compression names: ROS 1 says "none", "bz2", "lz4"; MCAP "", "zstd", "lz4"
+_DECOMPRESSORS: dict[str, Callable[[bytes], bytes]] = {
+    "none": _uncompressed,
+    "": _uncompressed,
+    "bz2": bz2.decompress,
+    "lz4": _lz4,
+    "zstd": _zstd,
+}
+
+
+def _decompress_chunk(compression: str, data: bytes, report: BagReport) -> bytes | None:
+    """The records of a chunk, or None (with a warning) for an unknown compression or a damaged chunk."""
+    decompress = _DECOMPRESSORS.get(compression)
+    if decompress is None:
+        report.warn(f"chunk with unknown compression {compression!r} skipped")
+        return None
+    try:
+        return decompress(data)
+    except Exception as exc:  # a damaged chunk: skip it, keep scanning
+        report.warn(f"damaged {compression} chunk skipped: {exc}")
+        return None
 
 
 # --- sequential salvage scanners (no index needed) ----------------------------
@@ -188,23 +214,9 @@ def _scan_ros1(path: Path, report: BagReport) -> Iterator[_Raw]:
                     topic, typ, msgdef = conns[cid]
                     yield _Raw(topic, _normalize(typ), sec * 1_000_000_000 + nsec, body, msgdef)
             elif op == 0x05:  # chunk
-                comp = fields.get("compression", b"none").decode()
-                try:
-                    if comp == "none":
-                        inner = body
-                    elif comp == "bz2":
-                        inner = bz2.decompress(body)
-                    elif comp == "lz4":
-                        from lz4.frame import decompress  # type: ignore[import-untyped]  # rosbags' own dependency
-
-                        inner = decompress(body)
-                    else:
-                        report.warn(f"chunk with unknown compression {comp!r} skipped")
-                        continue
-                except Exception as exc:  # a damaged chunk: skip it, keep scanning
-                    report.warn(f"damaged {comp} chunk skipped: {exc}")
-                    continue
-                yield from walk(inner, 0)
+                inner = _decompress_chunk(fields.get("compression", b"none").decode(), body, report)
+                if inner is not None:
+                    yield from walk(inner, 0)
 
     yield from walk(buf, len(_ROS1_MAGIC))
 
@@ -254,24 +266,9 @@ def _scan_mcap(path: Path, report: BagReport) -> Iterator[_Raw]:
                 records = body[p + 8 : p + 8 + rlen]
                 if comp != "" and len(records) < rlen:
                     return
-                try:
-                    if comp == "":
-                        inner = records
-                    elif comp == "zstd":
-                        from backports import zstd  # rosbags' own dependency on Python < 3.14
-
-                        inner = zstd.decompress(records)
-                    elif comp == "lz4":
-                        from lz4.frame import decompress  # type: ignore[import-untyped]
-
-                        inner = decompress(records)
-                    else:
-                        report.warn(f"chunk with unknown compression {comp!r} skipped")
-                        continue
-                except Exception as exc:
-                    report.warn(f"damaged {comp} chunk skipped: {exc}")
-                    continue
-                yield from walk(inner, 0)
+                inner = _decompress_chunk(comp, records, report)
+                if inner is not None:
+                    yield from walk(inner, 0)
             elif op == 0x02:  # footer
                 return
 
@@ -279,7 +276,141 @@ def _scan_mcap(path: Path, report: BagReport) -> Iterator[_Raw]:
     yield from walk(buf, len(_MCAP_MAGIC))
 
 
-def _register_msgdef(typestore: Any, storage: Storage, msgtype: str, msgdef: str) -> None:
+# --- the storage table ----------------------------------------------------------
+
+
+def _open_ros1(path: Path) -> Any:
+    from rosbags.rosbag1 import Reader
+
+    reader = Reader(path)
+    reader.open()
+    return reader
+
+
+def _open_ros2(path: Path) -> Any:
+    from rosbags.rosbag2 import Reader
+
+    reader = Reader(path)
+    reader.open()
+    return reader
+
+
+def _deserialize_ros1(typestore: Any, data: bytes, msgtype: str) -> Any:
+    return typestore.deserialize_ros1(data, msgtype)
+
+
+def _deserialize_cdr(typestore: Any, data: bytes, msgtype: str) -> Any:
+    return typestore.deserialize_cdr(data, msgtype)
+
+
+def _write_ros1(path: Path, typestore: Any, items: list[_Item]) -> None:
+    from rosbags.rosbag1 import Writer
+
+    with Writer(path) as writer:
+        conns: dict[str, Any] = {}
+        for t_ns, tp, mt, m in items:
+            if tp not in conns:
+                conns[tp] = writer.add_connection(tp, mt, typestore=typestore)
+            writer.write(conns[tp], t_ns, typestore.serialize_ros1(m, mt))
+
+
+def _ros2_writer(plugin: str) -> Callable[[Path, Any, list[_Item]], None]:
+    """A writer of ROS 2 bag folders with the rosbags storage plugin ``plugin`` (``StoragePlugin`` member name)."""
+
+    def write(path: Path, typestore: Any, items: list[_Item]) -> None:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        with Writer(path, version=9, storage_plugin=StoragePlugin[plugin]) as writer:
+            conns: dict[str, Any] = {}
+            for t_ns, tp, mt, m in items:
+                if tp not in conns:
+                    conns[tp] = writer.add_connection(tp, mt, typestore=typestore)
+                writer.write(conns[tp], t_ns, typestore.serialize_cdr(m, mt))
+
+    return write
+
+
+@dataclass(frozen=True)
+class BagStorage:
+    """One storage format of :data:`STORAGES`: how to detect, open, salvage, decode and write it."""
+
+    name: Storage
+    suffixes: tuple[str, ...]  # a file whose name ends so holds this storage
+    folder_suffix: str | None  # a ROS 2 bag folder with files ending so holds it (None: no folder form)
+    open_reader: Callable[[Path], Any]  # an opened rosbags reader; raises when the index or metadata is unreadable
+    salvage: Callable[[Path, BagReport], Iterator[_Raw]] | None  # sequential scan of one file; None: not possible
+    deserialize: Callable[[Any, bytes, str], Any]  # (typestore, serialized message, msgtype) -> message
+    typestore: str  # the rosbags ``Stores`` member with the message definitions
+    write: Callable[[Path, Any, list[_Item]], None]  # a new bag of (time_ns, topic, msgtype, message) items
+
+
+# In detection order: a ROS 2 folder holding both kinds of files is read as MCAP.
+STORAGES: dict[Storage, BagStorage] = {
+    "ros1": BagStorage(
+        "ros1", (".bag", ".bag.active"), None, _open_ros1, _scan_ros1, _deserialize_ros1, "ROS1_NOETIC", _write_ros1
+    ),
+    "mcap": BagStorage(
+        "mcap", (".mcap",), ".mcap", _open_ros2, _scan_mcap, _deserialize_cdr, "ROS2_HUMBLE", _ros2_writer("MCAP")
+    ),
+    "sqlite3": BagStorage(
+        "sqlite3", (".db3",), ".db3", _open_ros2, None, _deserialize_cdr, "ROS2_HUMBLE", _ros2_writer("SQLITE3")
+    ),
+}
+
+
+def _format_of(path: Path) -> BagStorage:
+    if path.is_dir():
+        for fmt in STORAGES.values():
+            if fmt.folder_suffix is not None and any(path.glob("*" + fmt.folder_suffix)):
+                return fmt
+        kinds = " or ".join(f.folder_suffix for f in STORAGES.values() if f.folder_suffix is not None)
+        raise BagError(f"{path}: a folder without {kinds} files is not a ROS 2 bag")
+    for fmt in STORAGES.values():
+        if path.name.endswith(fmt.suffixes):
+            return fmt
+    known = ", ".join(s for f in STORAGES.values() for s in f.suffixes)
+    raise BagError(f"{path}: unknown bag format (expected {known} or a ROS 2 bag folder)")
+
+
+def storage_of(path: Path) -> Storage:
+    """The storage kind of a bag path (by suffix or folder contents); raises :class:`BagError`."""
+    return _format_of(path).name
+
+
+def _typestore(fmt: BagStorage) -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores[fmt.typestore])
+
+
+def _check_metadata(folder: Path) -> None:
+    """Raise :class:`BagError` naming ``metadata.yaml`` when a ROS 2 bag folder's metadata cannot be read."""
+    from ruamel.yaml import YAML  # rosbags' own dependency
+
+    meta = folder / "metadata.yaml"
+    try:
+        data = YAML(typ="safe").load(meta.read_text())
+    except OSError as exc:
+        raise BagError(f"{meta}: cannot read the ROS 2 bag metadata ({exc.strerror or exc})") from None
+    except Exception as exc:  # ruamel's YAMLError and its parser's errors
+        problem = " ".join(str(exc).split())  # ruamel's messages span lines
+        raise BagError(f"{meta}: the ROS 2 bag metadata is not valid YAML ({problem})") from None
+    if not (isinstance(data, dict) and isinstance(data.get("rosbag2_bagfile_information"), dict)):
+        raise BagError(f"{meta}: not a ROS 2 bag metadata file (no rosbag2_bagfile_information mapping)")
+
+
+def _scan(path: Path, fmt: BagStorage, report: BagReport) -> Iterator[_Raw]:
+    """The sequential scan of a bag file, or of each storage file of a ROS 2 bag folder in name order."""
+    if fmt.salvage is None:
+        raise BagError(f"{path}: a {fmt.name} bag cannot be scanned without its index")
+    if path.is_file():
+        yield from fmt.salvage(path, report)
+        return
+    for part in sorted(path.glob("*" + (fmt.folder_suffix or ""))):
+        yield from fmt.salvage(part, report)
+
+
+def _register_msgdef(typestore: Any, msgtype: str, msgdef: str) -> None:
     if msgtype in typestore.fielddefs or not msgdef:
         return
     from rosbags.typesys import get_types_from_msg
@@ -299,18 +430,22 @@ class TopicInfo:
     count: int | None
 
 
-def _open_indexed(path: Path, storage: Storage) -> Any:
-    """An opened rosbags reader, or raise the library error."""
-    if storage == "ros1":
-        from rosbags.rosbag1 import Reader as Reader1
+def _open_indexed(path: Path, fmt: BagStorage, report: BagReport) -> Any:
+    """An opened rosbags reader, or None when the bag has to be scanned sequentially (the report says why).
 
-        reader: Any = Reader1(path)
-    else:
-        from rosbags.rosbag2 import Reader as Reader2
-
-        reader = Reader2(path)
-    reader.open()
-    return reader
+    Raises :class:`BagError` when neither works: a ROS 2 folder whose
+    ``metadata.yaml`` is unreadable, or a storage that cannot be scanned.
+    """
+    try:
+        return fmt.open_reader(path)
+    except Exception as exc:
+        if path.is_dir():
+            _check_metadata(path)
+        if fmt.salvage is None:
+            raise BagError(f"{path}: cannot open the {fmt.name} bag: {exc}") from None
+        report.salvaged = True
+        report.warn(f"bag index unreadable ({exc}); scanning the complete records sequentially")
+        return None
 
 
 def _topics_of(reader: Any) -> list[TopicInfo]:
@@ -325,25 +460,21 @@ def _topics_of(reader: Any) -> list[TopicInfo]:
 def bag_topics(path: Path | str) -> list[TopicInfo]:
     """Every topic of a bag with its message type and count (count None when the bag is unindexed)."""
     path = Path(path)
-    storage = _check_path(path)
-    try:
-        reader = _open_indexed(path, storage)
-    except Exception:
-        report = BagReport(path, storage, "")
-        return _salvage_topics(path, storage, report)
+    fmt = _check_path(path)
+    report = BagReport(path, fmt.name, "")
+    reader = _open_indexed(path, fmt, report)
+    if reader is None:
+        return _salvage_topics(path, fmt, report)
     try:
         return _topics_of(reader)
     finally:
         reader.close()
 
 
-def _salvage_topics(path: Path, storage: Storage, report: BagReport) -> list[TopicInfo]:
-    if storage == "sqlite3":
-        raise BagError(f"{path}: the sqlite3 bag cannot be opened (corrupted or not a bag)")
+def _salvage_topics(path: Path, fmt: BagStorage, report: BagReport) -> list[TopicInfo]:
     seen: dict[str, TopicInfo] = {}
-    scan = _scan_ros1 if storage == "ros1" else _scan_mcap
     try:
-        for raw in scan(path, report):
+        for raw in _scan(path, fmt, report):
             prev = seen.get(raw.topic)
             seen[raw.topic] = TopicInfo(raw.topic, raw.msgtype, (prev.count or 0) + 1 if prev else 1)
     except (struct.error, KeyError, UnicodeDecodeError) as exc:
@@ -351,13 +482,13 @@ def _salvage_topics(path: Path, storage: Storage, report: BagReport) -> list[Top
     return list(seen.values())
 
 
-def _check_path(path: Path) -> Storage:
+def _check_path(path: Path) -> BagStorage:
     if not path.exists():
         raise BagError(f"{path}: no such bag")
-    storage = storage_of(path)
+    fmt = _format_of(path)
     if path.is_file() and path.stat().st_size == 0:
         raise BagError(f"{path}: the bag file is empty")
-    return storage
+    return fmt
 
 
 def choose_topic(topics: list[TopicInfo], topic: str | None, path: Path) -> TopicInfo:
@@ -390,22 +521,16 @@ def open_clouds(
     """Open a bag and return ``(report, frames)``: the report fills in while the frames iterate.
 
     Raises :class:`BagError` at once for a missing file, an unknown format, a
-    bag that cannot be opened or scanned at all, a missing topic (the message
-    lists the PointCloud2 topics there are) or a topic that is not a
-    PointCloud2.  Frames that cannot be decoded, and frames whose size differs
-    from the first frame's, are yielded with ``skipped`` set.
+    bag that cannot be opened or scanned at all (a ROS 2 folder with a garbled
+    ``metadata.yaml`` among them), a missing topic (the message lists the
+    PointCloud2 topics there are) or a topic that is not a PointCloud2.
+    Frames that cannot be decoded, and frames whose size differs from the
+    first frame's, are yielded with ``skipped`` set.
     """
     path = Path(path)
-    storage = _check_path(path)
-    report = BagReport(path, storage, topic or "")
-    reader: Any = None
-    try:
-        reader = _open_indexed(path, storage)
-    except Exception as exc:
-        if storage == "sqlite3":
-            raise BagError(f"{path}: cannot open the sqlite3 bag: {exc}") from None
-        report.salvaged = True
-        report.warn(f"bag index unreadable ({exc}); scanning the complete records sequentially")
+    fmt = _check_path(path)
+    report = BagReport(path, fmt.name, topic or "")
+    reader = _open_indexed(path, fmt, report)
     if reader is not None:
         try:
             chosen = choose_topic(_topics_of(reader), topic, path)
@@ -414,24 +539,23 @@ def open_clouds(
             raise
         report.topic = chosen.topic
         report.expected = chosen.count
-        return report, _iter_indexed(reader, report, organized)
-    topics = _salvage_topics(path, storage, report)
+        return report, _iter_indexed(reader, fmt, report, organized)
+    topics = _salvage_topics(path, fmt, report)
     if not topics:
         raise BagError(f"{path}: bag is damaged and no complete message could be recovered")
     chosen = choose_topic(topics, topic, path)
     report.topic = chosen.topic
-    return report, _iter_salvaged(path, report, organized)
+    return report, _iter_salvaged(path, fmt, report, organized)
 
 
-def _iter_indexed(reader: Any, report: BagReport, organized: bool) -> Iterator[CloudFrame]:
-    typestore = _typestore(report.storage)
+def _iter_indexed(reader: Any, fmt: BagStorage, report: BagReport, organized: bool) -> Iterator[CloudFrame]:
     conns = [c for c in reader.connections if c.topic == report.topic]
     raws = (
         _Raw(c.topic, _normalize(c.msgtype), t, data, getattr(c, "msgdef", "") or "")
         for c, t, data in reader.messages(connections=conns)
     )
     try:
-        yield from _decode_stream(raws, typestore, report, organized, conns)
+        yield from _decode_stream(raws, fmt, report, organized, conns)
     finally:
         reader.close()
     if report.expected is not None:
@@ -441,22 +565,21 @@ def _iter_indexed(reader: Any, report: BagReport, organized: bool) -> Iterator[C
             report.warn(f"{missing} announced messages could not be read (bag truncated or corrupted)")
 
 
-def _iter_salvaged(path: Path, report: BagReport, organized: bool) -> Iterator[CloudFrame]:
-    typestore = _typestore(report.storage)
-    scan = _scan_ros1 if report.storage == "ros1" else _scan_mcap
-    raws = (r for r in scan(path, report) if r.topic == report.topic)
-    yield from _decode_stream(raws, typestore, report, organized, [])
+def _iter_salvaged(path: Path, fmt: BagStorage, report: BagReport, organized: bool) -> Iterator[CloudFrame]:
+    raws = (r for r in _scan(path, fmt, report) if r.topic == report.topic)
+    yield from _decode_stream(raws, fmt, report, organized, [])
 
 
 def _decode_stream(
-    raws: Iterable[_Raw], typestore: Any, report: BagReport, organized: bool, conns: list[Any]
+    raws: Iterable[_Raw], fmt: BagStorage, report: BagReport, organized: bool, conns: list[Any]
 ) -> Iterator[CloudFrame]:
+    typestore = _typestore(fmt)
     index = 0
     first_size: tuple[int, int] | None = None
     for c in conns:
         msgdef = getattr(c, "msgdef", None)
         text = getattr(msgdef, "data", msgdef) if msgdef is not None else ""
-        _register_msgdef(typestore, report.storage, _normalize(c.msgtype), str(text or ""))
+        _register_msgdef(typestore, _normalize(c.msgtype), str(text or ""))
     it = iter(raws)
     while True:
         try:
@@ -468,10 +591,7 @@ def _decode_stream(
             return
         bag_time_s = raw.time_ns * 1e-9
         try:
-            if report.storage == "ros1":
-                msg = typestore.deserialize_ros1(bytes(raw.data), raw.msgtype)
-            else:
-                msg = typestore.deserialize_cdr(bytes(raw.data), raw.msgtype)
+            msg = fmt.deserialize(typestore, bytes(raw.data), raw.msgtype)
         except Exception as exc:
             report.skipped += 1
             report.warn(f"frame {index}: cannot deserialize: {exc}")
@@ -533,18 +653,20 @@ def write_cloud_bag(
         storage = "ros1" if path.suffix == ".bag" else "mcap" if path.suffix == ".mcap" else "sqlite3"
     if path.exists():
         raise BagError(f"{path} exists already; not overwriting")
-    ts = _typestore(storage)
+    fmt = STORAGES[storage]
+    ts = _typestore(fmt)
     PointCloud2 = ts.types[POINTCLOUD2]
     PointField = ts.types["sensor_msgs/msg/PointField"]
     Header = ts.types["std_msgs/msg/Header"]
     Time = ts.types["builtin_interfaces/msg/Time"]
+    with_seq = "seq" in {f.name for f in dataclasses.fields(Header)}  # ROS 1 headers count their messages
 
     def header(seq: int, stamp_s: float) -> Any:
         sec = int(np.floor(stamp_s))
         nsec = round((stamp_s - sec) * 1e9)
         if nsec >= 1_000_000_000:
             sec, nsec = sec + 1, nsec - 1_000_000_000
-        if storage == "ros1":
+        if with_seq:
             return Header(seq=seq, stamp=Time(sec=sec, nanosec=nsec), frame_id=frame_id)
         return Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=frame_id)
 
@@ -559,31 +681,12 @@ def write_cloud_bag(
             data=np.frombuffer(enc.data, dtype=np.uint8), is_dense=enc.is_dense,
         )
 
-    items: list[tuple[int, str, str, Any]] = []
+    items: list[_Item] = []
     for seq, (stamp_s, points) in enumerate(clouds):
         items.append((round(stamp_s * 1e9), topic, POINTCLOUD2, cloud_msg(seq, stamp_s, points)))
     for extra_topic, (msgtype, msgs) in (extra or {}).items():
         for stamp_s, m in msgs:
             items.append((round(stamp_s * 1e9), extra_topic, msgtype, m))
     items.sort(key=lambda it: it[0])
-    if storage == "ros1":
-        from rosbags.rosbag1 import Writer as Writer1
-
-        with Writer1(path) as w1:
-            conns1: dict[str, Any] = {}
-            for t_ns, tp, mt, m in items:
-                if tp not in conns1:
-                    conns1[tp] = w1.add_connection(tp, mt, typestore=ts)
-                w1.write(conns1[tp], t_ns, ts.serialize_ros1(m, mt))
-        return path
-    from rosbags.rosbag2 import StoragePlugin
-    from rosbags.rosbag2 import Writer as Writer2
-
-    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-    with Writer2(path, version=9, storage_plugin=plugin) as w2:
-        conns2: dict[str, Any] = {}
-        for t_ns, tp, mt, m in items:
-            if tp not in conns2:
-                conns2[tp] = w2.add_connection(tp, mt, typestore=ts)
-            w2.write(conns2[tp], t_ns, ts.serialize_cdr(m, mt))
+    fmt.write(path, ts, items)
     return path
