@@ -10,11 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from vinerow.checks import check_positive
 from vinerow.config import CameraMount
 from vinerow.errors import ConfigError, InputError
 from vinerow.geometry import (
     Transform,
-    check_positive,
     lateral_step,
     pose_delta,
     pose_step,

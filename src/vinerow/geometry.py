@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from vinerow.config import CameraMount
-from vinerow.errors import ConfigError, InputError
+from vinerow.errors import InputError
 from vinerow.records import FloatArray, Plane, Pose2D, WallMeasurement
 
 
@@ -185,9 +185,3 @@ def wall_from_plane(plane: Plane, camera_to_base: Transform, stamp_s: float) -> 
         rms_m=plane.rms_m,
     )
 
-
-def check_positive(value: float, name: str) -> float:
-    """Return ``value`` if it is a finite positive number, else raise :class:`ConfigError`."""
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
-    return float(value)

@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vinerow.errors import ConfigError
+from vinerow.terramechanics._roots import IllinoisBracket, bisect_increasing
 from vinerow.terramechanics.soils import Soil
 from vinerow.terramechanics.wheel import DEFAULT_MODEL, WheelModel, wheel_forces
 
@@ -155,87 +156,18 @@ def distribute_torque(
     the result has ``feasible = False`` and the wheels at ``max_slip``
     (equal_slip, min_power) or spinning (equal_torque, slip 1).
     """
-    if strategy not in STRATEGIES:
-        raise ConfigError(f"unknown torque strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}")
-    if not (math.isfinite(required_pull_n)):
-        raise ConfigError(f"required_pull_n must be finite, got {required_pull_n!r}")
-    if not 0.05 <= max_slip < 1.0:
-        raise ConfigError(f"max_slip must be in [0.05, 1), got {max_slip!r}")
-    if grid_points < 8:
-        raise ConfigError(f"grid_points must be >= 8, got {grid_points}")
+    _check_distribution(strategy, required_pull_n, max_slip, grid_points)
     loads = np.asarray(loads_n, dtype=np.float64).reshape(-1)
     per_wheel = _soils_for(soils, loads.size)
     grid = np.linspace(0.0, 1.0, grid_points)
     curves = wheel_curves(per_wheel, radius_m, width_m, loads, grid, model=model)
     r = float(radius_m)
-    dp, tq = curves.drawbar_pull_n, curves.torque_nm
-    usable = grid <= max_slip + 1e-12
-    g_use = grid[usable]
-    feasible = True
-
     if strategy == "equal_slip":
-        total = dp[:, usable].sum(axis=0)
-        if required_pull_n > total[-1]:
-            feasible = False
-        s_common = _interp_increasing(g_use, total, required_pull_n)
-        slips = np.full(loads.size, s_common)
+        slips, feasible = _equal_slip(curves, max_slip, required_pull_n)
     elif strategy == "equal_torque":
-        # total pull as a function of the common torque T: each wheel at the slip where its torque is T
-        t_hi = float(np.max(tq[:, -1]))
-        t_lo = float(np.max(tq[:, 0]))
-
-        def slips_at(t: float) -> FloatArray:
-            return np.array([_interp_increasing(grid, tq[i], t) if t <= tq[i, -1] else 1.0 for i in range(loads.size)])
-
-        def pull_at(t: float) -> float:
-            s = slips_at(t)
-            return float(sum(np.interp(s[i], grid, dp[i]) for i in range(loads.size)))
-
-        lo, hi = t_lo, t_hi
-        if pull_at(hi) < required_pull_n:
-            feasible = False
-            t = hi
-        elif pull_at(lo) >= required_pull_n:
-            t = lo
-        else:
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                if pull_at(mid) < required_pull_n:
-                    lo = mid
-                else:
-                    hi = mid
-            t = hi
-        slips = slips_at(t)
-        if np.any(slips[:] >= max_slip):
-            feasible = feasible and bool(np.all(slips < max_slip))
-    else:  # min_power
-        power = tq[:, usable] / (r * (1.0 - g_use))
-        d_power = np.gradient(power, g_use, axis=1)
-        d_pull = np.maximum(np.gradient(dp[:, usable], g_use, axis=1), 1e-9)
-        marginal = np.maximum.accumulate(d_power / d_pull, axis=1)
-
-        def slips_for(lam: float) -> FloatArray:
-            return np.array([_interp_increasing(g_use, marginal[i], lam) for i in range(loads.size)])
-
-        def pull_for(lam: float) -> float:
-            s = slips_for(lam)
-            return float(sum(np.interp(s[i], grid, dp[i]) for i in range(loads.size)))
-
-        lo, hi = float(marginal[:, 0].min()), float(marginal[:, -1].max())
-        if pull_for(hi) < required_pull_n:
-            feasible = False
-            lam = hi
-        elif pull_for(lo) >= required_pull_n:
-            lam = lo
-        else:
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                if pull_for(mid) < required_pull_n:
-                    lo = mid
-                else:
-                    hi = mid
-            lam = hi
-        slips = slips_for(lam)
+        slips, feasible = _equal_torque(curves, max_slip, required_pull_n)
+    else:
+        slips, feasible = _min_power(curves, r, max_slip, required_pull_n)
 
     # exact steady state at the chosen slips
     values = np.empty((3, loads.size))
@@ -246,6 +178,70 @@ def distribute_torque(
     denom = np.maximum(1.0 - slips, 1e-3)
     total_power = float(np.sum(torque / (r * denom)))
     return TorqueDistribution(strategy, torque, slips, pull, sinkage, float(required_pull_n), total_power, feasible)
+
+
+def _check_distribution(strategy: str, required_pull_n: float, max_slip: float, grid_points: int) -> None:
+    if strategy not in STRATEGIES:
+        raise ConfigError(f"unknown torque strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}")
+    if not (math.isfinite(required_pull_n)):
+        raise ConfigError(f"required_pull_n must be finite, got {required_pull_n!r}")
+    if not 0.05 <= max_slip < 1.0:
+        raise ConfigError(f"max_slip must be in [0.05, 1), got {max_slip!r}")
+    if grid_points < 8:
+        raise ConfigError(f"grid_points must be >= 8, got {grid_points}")
+
+
+def _total_pull(curves: WheelCurves, slips: FloatArray) -> float:
+    """The summed drawbar pull of the wheels at ``slips``, interpolated on the curves' grid."""
+    grid, dp = curves.slips, curves.drawbar_pull_n
+    return float(sum(np.interp(slips[i], grid, dp[i]) for i in range(dp.shape[0])))
+
+
+def _equal_slip(curves: WheelCurves, max_slip: float, required_pull_n: float) -> tuple[FloatArray, bool]:
+    """One common slip (at most ``max_slip``) where the summed pull reaches the required pull."""
+    grid, dp = curves.slips, curves.drawbar_pull_n
+    usable = grid <= max_slip + 1e-12
+    total = dp[:, usable].sum(axis=0)
+    feasible = not required_pull_n > total[-1]
+    s_common = _interp_increasing(grid[usable], total, required_pull_n)
+    return np.full(dp.shape[0], s_common), feasible
+
+
+def _equal_torque(curves: WheelCurves, max_slip: float, required_pull_n: float) -> tuple[FloatArray, bool]:
+    """One common torque: the total pull as a function of it, each wheel at the slip where its torque is that."""
+    grid, tq = curves.slips, curves.torque_nm
+    wheels = tq.shape[0]
+
+    def slips_at(t: float) -> FloatArray:
+        return np.array([_interp_increasing(grid, tq[i], t) if t <= tq[i, -1] else 1.0 for i in range(wheels)])
+
+    t, feasible = bisect_increasing(
+        lambda t: _total_pull(curves, slips_at(t)), float(np.max(tq[:, 0])), float(np.max(tq[:, -1])), required_pull_n
+    )
+    slips = slips_at(t)
+    if np.any(slips[:] >= max_slip):
+        feasible = feasible and bool(np.all(slips < max_slip))
+    return slips, feasible
+
+
+def _min_power(curves: WheelCurves, r: float, max_slip: float, required_pull_n: float) -> tuple[FloatArray, bool]:
+    """Equal marginal costs ``P_i'(s_i) / DP_i'(s_i)``: the common multiplier by bisection (see the module doc)."""
+    grid, dp, tq = curves.slips, curves.drawbar_pull_n, curves.torque_nm
+    usable = grid <= max_slip + 1e-12
+    g_use = grid[usable]
+    power = tq[:, usable] / (r * (1.0 - g_use))
+    d_power = np.gradient(power, g_use, axis=1)
+    d_pull = np.maximum(np.gradient(dp[:, usable], g_use, axis=1), 1e-9)
+    marginal = np.maximum.accumulate(d_power / d_pull, axis=1)
+
+    def slips_for(lam: float) -> FloatArray:
+        return np.array([_interp_increasing(g_use, marginal[i], lam) for i in range(dp.shape[0])])
+
+    lam, feasible = bisect_increasing(
+        lambda lam: _total_pull(curves, slips_for(lam)),
+        float(marginal[:, 0].min()), float(marginal[:, -1].max()), required_pull_n,
+    )
+    return slips_for(lam), feasible
 
 
 def slip_at_torque(
@@ -278,25 +274,14 @@ def slip_at_torque(
     g1, z1, p1 = at(end, z0)
     if (g1 < 0.0) == (g0 < 0.0):
         return end, z1, p1  # spins (or locks)
-    lo, glo, hi, ghi = (0.0, g0, end, g1) if end > 0 else (end, g1, 0.0, g0)
-    z, side = z0, 0
+    b = IllinoisBracket(0.0, g0, end, g1) if end > 0 else IllinoisBracket(end, g1, 0.0, g0)
+    z = z0
     for _ in range(200):
-        mid = (lo * ghi - hi * glo) / (ghi - glo)
-        if not lo < mid < hi:
-            mid = 0.5 * (lo + hi)
+        mid = b.point()
         gm, z, pm = at(mid, z)
-        if abs(gm) <= 1e-9 * max(abs(torque_nm), 1e-6) or hi - lo <= tolerance:
+        if abs(gm) <= 1e-9 * max(abs(torque_nm), 1e-6) or b.hi - b.lo <= tolerance:
             return mid, z, pm
-        if gm < 0.0:
-            lo, glo = mid, gm
-            if side == -1:
-                ghi *= 0.5
-            side = -1
-        else:
-            hi, ghi = mid, gm
-            if side == 1:
-                glo *= 0.5
-            side = 1
+        b.update(mid, gm)
     return mid, z, pm
 
 

@@ -47,7 +47,9 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from vinerow.checks import check_finite, check_positive
 from vinerow.errors import ConfigError, SoilError
+from vinerow.terramechanics._roots import IllinoisBracket
 from vinerow.terramechanics.soils import GRAVITY_M_S2, Soil
 
 FloatArray = NDArray[np.float64]
@@ -103,6 +105,17 @@ class WheelModel:
 DEFAULT_MODEL = WheelModel()
 
 
+class _Row:
+    """A read-only attribute that is row ``index`` of the owner's ``values`` (a view, no copy)."""
+
+    def __init__(self, index: int) -> None:
+        self.index = index
+
+    def __get__(self, owner: WheelForces, owner_type: type | None = None) -> FloatArray:
+        row: FloatArray = owner.values[self.index]
+        return row
+
+
 @dataclass(frozen=True)
 class WheelForces:
     """Steady-state wheel-soil forces, one entry per wheel (arrays of the broadcast input shape).
@@ -121,35 +134,12 @@ class WheelForces:
 
     values: FloatArray
 
-    @property
-    def sinkage_m(self) -> FloatArray:
-        row: FloatArray = self.values[0]
-        return row
-
-    @property
-    def drawbar_pull_n(self) -> FloatArray:
-        row: FloatArray = self.values[1]
-        return row
-
-    @property
-    def torque_nm(self) -> FloatArray:
-        row: FloatArray = self.values[2]
-        return row
-
-    @property
-    def lateral_force_n(self) -> FloatArray:
-        row: FloatArray = self.values[3]
-        return row
-
-    @property
-    def entry_angle_rad(self) -> FloatArray:
-        row: FloatArray = self.values[4]
-        return row
-
-    @property
-    def steering_torque_nm(self) -> FloatArray:
-        row: FloatArray = self.values[5]
-        return row
+    sinkage_m = _Row(0)
+    drawbar_pull_n = _Row(1)
+    torque_nm = _Row(2)
+    lateral_force_n = _Row(3)
+    entry_angle_rad = _Row(4)
+    steering_torque_nm = _Row(5)
 
 
 # --- compiled kernel ----------------------------------------------------------
@@ -394,16 +384,6 @@ def _param_vector(soil: Soil, r: float, b: float, model: WheelModel) -> FloatArr
     return vec
 
 
-def _positive(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be a number, got {value!r}") from None
-    if not (v > 0.0 and v < math.inf):
-        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
-    return v
-
-
 _EMPTY = np.empty(0, dtype=np.float64)
 _ZERO = np.zeros(1, dtype=np.float64)
 
@@ -440,9 +420,9 @@ def wheel_forces(
     costs a few microseconds (bench/terra.py).
     """
     if not (type(radius_m) is float and 0.0 < radius_m < math.inf):
-        radius_m = _positive("wheel radius_m", radius_m)
+        radius_m = check_positive(radius_m, "wheel radius_m")
     if not (type(width_m) is float and 0.0 < width_m < math.inf):
-        width_m = _positive("wheel width_m", width_m)
+        width_m = check_positive(width_m, "wheel width_m")
     loads = _as_float_array("load_n", load_n)
     slips = _as_float_array("slip", slip)
     shape = loads.shape
@@ -538,13 +518,8 @@ def equilibrium_slip(
     increasing in slip for the Wong-Reece model on a fixed soil, so a
     bisection on [0, 1] finds the root.
     """
-    load = _positive("wheel load_n", load_n)
-    try:
-        res = float(resistance_n)
-    except (TypeError, ValueError):
-        raise ConfigError(f"resistance_n must be a number, got {resistance_n!r}") from None
-    if not math.isfinite(res):
-        raise ConfigError(f"resistance_n must be finite, got {resistance_n!r}")
+    load = check_positive(load_n, "wheel load_n")
+    res = check_finite(resistance_n, "resistance_n")
     if not 0.0 < tolerance < 0.1:
         raise ConfigError(f"tolerance must be in (0, 0.1), got {tolerance!r}")
 
@@ -558,29 +533,15 @@ def equilibrium_slip(
     f1, z1 = pull(1.0, z0)
     if f1 < 0.0:
         return 1.0, z1
-    lo, hi = 0.0, 1.0
-    flo, fhi = f0, f1
+    b = IllinoisBracket(0.0, f0, 1.0, f1)
     z = z0
-    # Illinois regula falsi: superlinear, always bracketed
-    side = 0
     for _ in range(200):
-        if hi - lo <= tolerance:
+        if b.hi - b.lo <= tolerance:
             break
-        mid = (lo * fhi - hi * flo) / (fhi - flo)
-        if not lo < mid < hi:
-            mid = 0.5 * (lo + hi)
+        mid = b.point()
         fm, z = pull(mid, z)
         if abs(fm) <= 1e-9 * load:
             return mid, z
-        if fm < 0.0:
-            lo, flo = mid, fm
-            if side == -1:
-                fhi *= 0.5
-            side = -1
-        else:
-            hi, fhi = mid, fm
-            if side == 1:
-                flo *= 0.5
-            side = 1
-    s_eq = hi if abs(fhi) < abs(flo) else lo
+        b.update(mid, fm)
+    s_eq = b.hi if abs(b.f_hi) < abs(b.f_lo) else b.lo
     return s_eq, pull(s_eq, z)[1]
