@@ -366,3 +366,22 @@ def test_ros_without_a_node_says_what_to_run(capsys: pytest.CaptureFixture[str])
     assert main(["ros"]) == 2
     line = one_line_error(capsys, "say what to run", "plane", "urdf")
     assert "ros_args" not in line
+
+
+# ---- a missing command module is an error, not a silently absent command ------------------------------------
+
+
+def test_a_missing_command_module_is_an_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    import vinerow.cli as cli
+
+    monkeypatch.setattr(cli, "COMMANDS", (*cli.COMMANDS, "nosuchcommand"))
+    with pytest.raises(ImportError, match=r"the command module vinerow\.cli\.nosuchcommand is missing"):
+        cli.build_parser()
+
+
+def test_every_listed_command_module_registers_its_command() -> None:
+    import vinerow.cli as cli
+
+    parser = cli.build_parser()
+    (sub,) = [a for a in parser._actions if a.dest == "command"]
+    assert tuple(sub.choices) == cli.COMMANDS  # type: ignore[arg-type]

@@ -46,8 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
         try:
             module = importlib.import_module(f"vinerow.cli.{name}")
         except ModuleNotFoundError as exc:
-            if exc.name == f"vinerow.cli.{name}":
-                continue  # subcommand not built yet
+            if exc.name == f"vinerow.cli.{name}":  # not a missing dependency inside it: a broken install
+                raise ImportError(f"vinerow: the command module vinerow.cli.{name} is missing") from exc
             raise
         module.register(sub)
     return parser

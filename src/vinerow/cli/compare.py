@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from vinerow.cli._args import add_command
 from vinerow.cli._common import (
     check_choice,
     check_out_dir,
@@ -49,13 +50,8 @@ ROW_KEYS = (
 def register(subparsers: Any) -> None:
     from vinerow.sim.scenarios import COMPARE_SUITE
 
-    p = subparsers.add_parser(
-        "compare",
-        help="compare controllers and filters on a suite of simulated scenarios",
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    summary = "compare controllers and filters on a suite of simulated scenarios"
+    p = add_command(subparsers, "compare", summary, DESCRIPTION, EPILOG)
     p.add_argument("--runs", nargs="+", default=list(DEFAULT_RUNS), metavar="CONTROLLER/FILTER",
                    help=f"controller/filter pairs (default: {' '.join(DEFAULT_RUNS)})")
     p.add_argument("--scenarios", nargs="+", default=list(COMPARE_SUITE), metavar="NAME",

@@ -7,6 +7,7 @@ import math
 import sys
 from pathlib import Path
 
+from vinerow.cli._args import add_command
 from vinerow.cli._common import check_plot_path, existing_file, print_json
 from vinerow.errors import InputError
 from vinerow.estimation.odometry import CSV_HEADER, OdometryResult, odometry_from_lines
@@ -34,13 +35,7 @@ bad header, no usable reading, bad --plot path)."""
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    parser = subparsers.add_parser(
-        "odom",
-        help="wheel odometry from an encoder CSV log",
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    parser = add_command(subparsers, "odom", "wheel odometry from an encoder CSV log", DESCRIPTION, EPILOG)
     parser.add_argument("file", type=existing_file, metavar="FILE.csv", help="encoder log")
     parser.add_argument("--json", action="store_true", help="print one JSON object: x, y, yaw, skipped, ...")
     parser.add_argument("--plot", type=Path, metavar="FILE", help="save a plot of the path (png, pdf, svg)")

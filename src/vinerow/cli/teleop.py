@@ -9,6 +9,7 @@ import time
 from collections.abc import Callable
 from typing import TextIO
 
+from vinerow.cli._args import add_command
 from vinerow.cli._common import positive_float
 from vinerow.errors import ConfigError
 from vinerow.sim.robot import SimRobot
@@ -41,13 +42,7 @@ exit status: 0 ended (Ctrl-C or --duration), 2 no --sim, no gamepad, evdev missi
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    parser = subparsers.add_parser(
-        "teleop",
-        help="drive the simulated robot with a gamepad",
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    parser = add_command(subparsers, "teleop", "drive the simulated robot with a gamepad", DESCRIPTION, EPILOG)
     parser.add_argument("--sim", action="store_true", help="drive the simulated robot (the only target so far)")
     parser.add_argument("--device", metavar="PATH", help="evdev device, e.g. /dev/input/event5 (default: first pad)")
     parser.add_argument("--usb", action="store_true", help="xpad (USB) axis layout instead of the Bluetooth one")

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from vinerow.cli._args import add_command
 from vinerow.cli._common import check_plot_path, finite_float, print_json
 from vinerow.errors import ConfigError, InputError, SoilError
 
@@ -37,13 +38,8 @@ exit status: 0 computed, 2 bad input (unknown soil, non-positive radius/width/lo
 def register(subparsers: Any) -> None:
     from vinerow.terramechanics.soils import SOILS
 
-    p = subparsers.add_parser(
-        "terra",
-        help="wheel-soil model: sinkage, drawbar pull and torque of a rigid wheel",
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    summary = "wheel-soil model: sinkage, drawbar pull and torque of a rigid wheel"
+    p = add_command(subparsers, "terra", summary, DESCRIPTION, EPILOG)
     soil = p.add_mutually_exclusive_group(required=True)
     soil.add_argument("--soil", metavar="NAME", help="table soil: " + ", ".join(repr(k) for k in SOILS))
     soil.add_argument(
