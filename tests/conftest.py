@@ -10,13 +10,12 @@ import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-SHARED_DATA = REPO_ROOT.parent / "shared" / "data"
+from support import SHARED_DATA
 
 
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
-    """``../shared/data`` beside the checkout (CI has it too; never skipped)."""
+    """``../shared/data`` beside the checkout, or ``$VINEROW_SHARED_DATA`` (CI has it too; never skipped)."""
     assert SHARED_DATA.is_dir(), f"shared data folder missing: {SHARED_DATA}"
     return SHARED_DATA
 

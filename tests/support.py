@@ -3,10 +3,17 @@
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 
 from vinerow.records import WallMeasurement
+from vinerow.vehicle.teleop import JoyState
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+# beside the checkout; VINEROW_SHARED_DATA points elsewhere (a git worktree of the checkout, say)
+SHARED_DATA = Path(os.environ.get("VINEROW_SHARED_DATA") or REPO_ROOT.parent / "shared" / "data")
 
 
 def wall(distance_m: float, heading_deg: float, stamp_s: float = 0.0) -> WallMeasurement:
@@ -22,3 +29,21 @@ def wall(distance_m: float, heading_deg: float, stamp_s: float = 0.0) -> WallMea
         normal_base=n,
         point_base=np.array([0.0, -distance_m, 0.7]),
     )
+
+
+def joy_arrays(axes: dict[int, float] | None = None, buttons: tuple[int, ...] = ()) -> tuple[tuple[float, ...],
+                                                                                               tuple[int, ...]]:
+    """The 8 axes and 15 buttons of a thesis gamepad message: triggers at rest (1.0), ``axes`` and ``buttons`` set."""
+    a = [0.0] * 8
+    a[4] = a[5] = 1.0  # triggers at rest
+    for i, v in (axes or {}).items():
+        a[i] = v
+    b = [0] * 15
+    for i in buttons:
+        b[i] = 1
+    return tuple(a), tuple(b)
+
+
+def joy(t: float = 0.0, axes: dict[int, float] | None = None, buttons: tuple[int, ...] = ()) -> JoyState:
+    """A :class:`JoyState` at ``t`` (see :func:`joy_arrays`)."""
+    return JoyState(t, *joy_arrays(axes, buttons))

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -56,8 +56,7 @@ def test_compose_applies_first_then_self(t1, q1, t2, q2, p) -> None:
 @given(t=vectors, q=quaternions, n=vectors, d=st.floats(-5, 5), uv=st.tuples(st.floats(-3, 3), st.floats(-3, 3)))
 def test_transform_plane_keeps_points_on_the_plane(t, q, n, d, uv) -> None:
     n = np.array(n)
-    if np.linalg.norm(n) < 0.1:
-        return
+    assume(np.linalg.norm(n) >= 0.1)  # a direction, not a point near zero
     n = n / np.linalg.norm(n)
     e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)

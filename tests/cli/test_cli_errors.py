@@ -16,11 +16,12 @@ from typing import Any
 import numpy as np
 import pytest
 
+from support import SHARED_DATA
 from vinerow.cli import main
 from vinerow.io.bags import write_cloud_bag
 
 ROOT = Path(__file__).resolve().parents[2]
-PCD = ROOT.parent / "shared" / "data" / "sac_plane_test.pcd"
+PCD = SHARED_DATA / "sac_plane_test.pcd"
 TERRA = ["terra", "--soil", "sandy loam", "--radius", "0.13", "--width", "0.08", "--load", "147", "--slip", "0.2"]
 
 

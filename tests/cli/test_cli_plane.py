@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -130,7 +132,9 @@ def test_help_mentions_contract(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_subprocess_console_script(shared_data: Path) -> None:
-    exe = REPO / ".venv" / "bin" / "vinerow"
+    # the console script installed beside this interpreter (a venv's bin/), else the one on PATH
+    beside = Path(sys.executable).with_name("vinerow")
+    exe = beside if beside.exists() else Path(shutil.which("vinerow") or beside)
     assert exe.exists(), f"console script missing: {exe}"
     proc = subprocess.run(
         [str(exe), "plane", str(shared_data / TABLE), "--no-crop", "--json"],

@@ -392,10 +392,7 @@ def test_rigid_transform_invariance(rotvec, shift, seed) -> None:
 def test_normal_is_unit_and_towards_the_origin(seed, n, spread) -> None:
     rng = np.random.default_rng(seed)
     pts = rng.normal(size=(n, 3)) * spread + rng.uniform(-5, 5, size=3)
-    try:
-        plane = fit_plane(pts, PlaneConfig(crop=None), rng)
-    except PlaneNotFound:  # a random cloud may be degenerate; never a made-up plane
-        return
+    plane = fit_plane(pts, PlaneConfig(crop=None), rng)  # random normal points: never collinear or coincident
     assert abs(np.linalg.norm(plane.normal) - 1.0) < 1e-12
     assert plane.offset_m >= 0.0
     foot = -plane.offset_m * plane.normal  # the plane point closest to the origin

@@ -77,7 +77,7 @@ def roscore(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 @pytest.fixture(scope="session")
 def ros_node(roscore: str) -> Iterator[Any]:
     """One rospy node in the test process (rospy allows init_node once per process)."""
-    rospy = pytest.importorskip("rospy")
+    rospy = pytest.importorskip("rospy", reason="a ROS node needs rospy (Debian python3-rospy)")
     rospy.init_node("pytest_probe", anonymous=True, disable_signals=True)
     yield rospy
     rospy.signal_shutdown("pytest session finished")

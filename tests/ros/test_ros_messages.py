@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-pytest.importorskip("rospy")
+pytest.importorskip("rospy", reason="the ROS message tests need rospy (Debian python3-rospy, scripts/install.sh --ros)")
 
 from hypothesis import given, settings
 from hypothesis import strategies as st

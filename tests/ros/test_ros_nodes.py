@@ -15,11 +15,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-pytest.importorskip("rospy")
+pytest.importorskip("rospy", reason="the ROS 1 node tests need rospy (Debian python3-rospy; scripts/install.sh --ros)")
 
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import String
 
+from support import joy_arrays
 from vinerow.io.pointcloud import encode_xyz
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
@@ -250,14 +251,7 @@ def test_motion_node_decisions_from_walls_via_urdf_tf(ros_node: Any, roscore: st
 def joy(rospy: Any, axes: dict[int, float] | None = None, buttons: tuple[int, ...] = ()) -> Any:
     from vinerow.ros.messages import joy_msg
 
-    a = [0.0] * 8
-    a[4] = a[5] = 1.0  # triggers at rest
-    for i, v in (axes or {}).items():
-        a[i] = v
-    b = [0] * 15
-    for i in buttons:
-        b[i] = 1
-    return joy_msg(rospy.Time.now(), a, b)
+    return joy_msg(rospy.Time.now(), *joy_arrays(axes, buttons))
 
 
 def test_joy_node_handshake_auto_mode_and_record_toggle(ros_node: Any, roscore: str, start_node: Any,

@@ -8,11 +8,11 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from vinerow.errors import ConfigError, SoilError
-from vinerow.terramechanics.reference import reference_wheel
+from vinerow.terramechanics.reference import reference_integrals, reference_wheel
 from vinerow.terramechanics.soils import SOILS, Soil, get_soil
 from vinerow.terramechanics.wheel import WheelModel, equilibrium_slip, wheel_forces
 
@@ -165,10 +165,15 @@ def test_snow_cannot_carry_the_thesis_wheel_in_both_implementations() -> None:
 def test_property_outputs_are_finite_and_sinkage_below_radius(
     load: float, slip: float, width: float, beta: float, name: str
 ) -> None:
-    try:
-        f = wheel_forces(get_soil(name), R, width, load, slip, slip_angle_rad=beta)
-    except SoilError:
-        return  # too soft for this load: a clear error, not a NaN
+    soil = get_soil(name)
+    # the most the soil carries: the vertical force at sinkage = radius (theta_1 = pi/2), by the quadrature reference
+    capacity_n = reference_integrals(soil, R, width, math.pi / 2, slip, epsrel=1e-8)[0]
+    assume(abs(load - capacity_n) > 0.01 * capacity_n)  # not at the edge, where the two solvers may round apart
+    if load > capacity_n:  # too soft for this load: a clear error, not a NaN
+        with pytest.raises(SoilError, match="cannot carry"):
+            wheel_forces(soil, R, width, load, slip, slip_angle_rad=beta)
+        return
+    f = wheel_forces(soil, R, width, load, slip, slip_angle_rad=beta)
     assert np.all(np.isfinite(f.values))
     assert 0.0 < float(f.sinkage_m) < R
     assert 0.0 < float(f.entry_angle_rad) <= math.pi / 2
@@ -179,8 +184,7 @@ def test_property_outputs_are_finite_and_sinkage_below_radius(
 def test_property_more_slip_more_pull(load: float, s1: float, s2: float) -> None:
     soil = get_soil("sandy loam")
     lo, hi = sorted((s1, s2))
-    if hi - lo < 1e-3:
-        return
+    assume(hi - lo >= 1e-3)
     f = wheel_forces(soil, R, B, np.array([load, load]), np.array([lo, hi]))
     assert f.drawbar_pull_n[1] > f.drawbar_pull_n[0]
 

@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from support import joy
 from vinerow.config import RobotGeometry
 from vinerow.errors import ConfigError, VehicleError
 from vinerow.records import SteeringMode, VelocityCommand
@@ -18,17 +19,6 @@ from vinerow.vehicle.teleop import JoyMapping, JoyState
 M = SteeringMode
 G = RobotGeometry()
 DT = 0.1
-
-
-def joy(t: float, axes: dict[int, float] | None = None, buttons: tuple[int, ...] = ()) -> JoyState:
-    a = [0.0] * 8
-    a[4] = a[5] = 1.0
-    for k, v in (axes or {}).items():
-        a[k] = v
-    b = [0] * 15
-    for k in buttons:
-        b[k] = 1
-    return JoyState(t, tuple(a), tuple(b))
 
 
 class Clock:

@@ -6,19 +6,9 @@ import math
 
 import pytest
 
+from support import joy
 from vinerow.errors import ConfigError, InputError
 from vinerow.vehicle.teleop import Gamepad, Handshake, JoyMapping, JoyState, decode
-
-
-def joy(t: float = 0.0, axes: dict[int, float] | None = None, buttons: tuple[int, ...] = ()) -> JoyState:
-    a = [0.0] * 8
-    a[4] = a[5] = 1.0  # triggers at rest
-    for k, v in (axes or {}).items():
-        a[k] = v
-    b = [0] * 15
-    for k in buttons:
-        b[k] = 1
-    return JoyState(t, tuple(a), tuple(b))
 
 
 def test_default_table_is_the_thesis() -> None:

@@ -153,9 +153,31 @@ def fit_plane(
     seeds = _seeds(word)
     box = config.crop
     bounds = _bounds_array(box.bounds() if box is not None else NO_CROP_BOUNDS, rows.dtype.char)
-    n_raw = rows.shape[0]
+    sample = _sample(rows, box, bounds, seeds)
+    ref, cos_min = _reference(config)
+    hyp = _ransac(sample, config, seeds[2], ref, cos_min)
+    res = _refine_and_count(rows, box, bounds, sample, hyp, config, ref, cos_min)
+    return _plane_from(res, rows, box, float(config.threshold_m))
 
-    # 1. sample
+
+@dataclass(frozen=True)
+class _Sample:
+    """The RANSAC sample: ``m`` points inside the box as float32 columns, and how it was drawn."""
+
+    xs: NDArray[np.float32]
+    ys: NDArray[np.float32]
+    zs: NDArray[np.float32]
+    m: int
+    center: NDArray[np.float64]  # filled by the shuffle kernel: the sample's centroid
+    stride: int  # one point drawn per ``stride`` rows (1: every point inside the box)
+    kept: float  # fraction of the strata whose draw was inside the box
+
+
+def _sample(
+    rows: NDArray[np.floating], box: CropBox | None, bounds: NDArray[np.floating], seeds: tuple[int, int, int, int]
+) -> _Sample:
+    """Step 1: a strided sample of the points inside the box (every k-th inside point when too few land in it)."""
+    n_raw = rows.shape[0]
     stride = max(1, n_raw // SAMPLE_SIZE)
     buf = np.empty((-(-n_raw // stride), 3), dtype=np.float32)
     m = int(k.sample_strided(rows, bounds, stride, seeds[0], buf)) if n_raw else 0
@@ -174,24 +196,34 @@ def fit_plane(
     zs = np.empty(m, np.float32)
     center = np.zeros(3)
     k.shuffle_to_columns(buf, m, seeds[1], xs, ys, zs, center)
+    return _Sample(xs, ys, zs, m, center, stride, kept)
 
-    # 2. RANSAC on the sample
+
+def _reference(config: PlaneConfig) -> tuple[NDArray[np.float64] | None, float]:
+    """The unit reference normal and the cosine of the largest allowed angle to it (B.2), or (None, -2)."""
     ref: NDArray[np.float64] | None = None
     cos_min = -2.0
     if config.reference_normal is not None and config.max_angle_deg is not None:
         ref = np.asarray(config.reference_normal, dtype=np.float64)
         ref = ref / np.linalg.norm(ref)
         cos_min = math.cos(math.radians(config.max_angle_deg)) - 1e-12
+    return ref, cos_min
+
+
+def _ransac(
+    sample: _Sample, config: PlaneConfig, seed: int, ref: NDArray[np.float64] | None, cos_min: float
+) -> NDArray[np.float64]:
+    """Step 2: the best hypothesis ``(a, b, c, d)`` of RANSAC on the sample; PlaneNotFound when there is none."""
     hyp = np.zeros(4)
     best, _iterations = k.ransac(
-        xs,
-        ys,
-        zs,
-        m,
+        sample.xs,
+        sample.ys,
+        sample.zs,
+        sample.m,
         float(config.threshold_m),
         float(config.confidence),
         int(config.max_iterations),
-        seeds[2],
+        seed,
         ref if ref is not None else _NO_REF,
         cos_min,
         hyp,
@@ -204,23 +236,45 @@ def fit_plane(
                 f"no plane through 3 points has its normal within {config.max_angle_deg} deg of "
                 f"{config.reference_normal} (or all points are collinear or coincident)"
             )
-        raise PlaneNotFound(f"all {m} sampled points are collinear or coincident: they define no plane")
-    t = float(config.threshold_m)
+        raise PlaneNotFound(f"all {sample.m} sampled points are collinear or coincident: they define no plane")
+    return hyp
 
-    # 3. refine on the sample, then full passes: inliers of the hypothesis, refit, recount.  When the box keeps
-    # little of the cloud (the sample's kept fraction), one light census pass lists the blocks that hold a point
-    # inside the box and the two passes read only those (exact: the other blocks add nothing).
+
+def _refine_and_count(
+    rows: NDArray[np.floating],
+    box: CropBox | None,
+    bounds: NDArray[np.floating],
+    sample: _Sample,
+    hyp: NDArray[np.float64],
+    config: PlaneConfig,
+    ref: NDArray[np.float64] | None,
+    cos_min: float,
+) -> NDArray[np.float64]:
+    """Step 3: refine on the sample, then full passes (inliers of the hypothesis, refit, recount).
+
+    When the box keeps little of the cloud (the sample's kept fraction), one
+    light census pass lists the blocks that hold a point inside the box and
+    the two passes read only those (exact: the other blocks add nothing).
+    Returns the kernel's result row: plane (4), inlier count, inlier sum of
+    squared distances, points inside, collinearity measure.
+    """
+    t = float(config.threshold_m)
     nb = -1
-    if box is not None and stride > 1 and kept < CENSUS_BELOW:
-        blocks = np.empty(-(-n_raw // CENSUS_BLOCK), np.int32)  # N / 32 bytes
+    if box is not None and sample.stride > 1 and sample.kept < CENSUS_BELOW:
+        blocks = np.empty(-(-rows.shape[0] // CENSUS_BLOCK), np.int32)  # N / 32 bytes
         nb = int(k.census_blocks(rows.reshape(-1), bounds, CENSUS_BLOCK, blocks))
     else:
         blocks = np.empty(1, np.int32)
     res = np.zeros(8)
     k.refine_and_count(
-        rows.reshape(-1), bounds, xs, ys, zs, m, hyp, t, center,
+        rows.reshape(-1), bounds, sample.xs, sample.ys, sample.zs, sample.m, hyp, t, sample.center,
         ref if ref is not None else _NO_REF, cos_min, bool(config.refine), res, blocks, nb, CENSUS_BLOCK,
     )  # fmt: skip
+    return res
+
+
+def _plane_from(res: NDArray[np.float64], rows: NDArray[np.floating], box: CropBox | None, t: float) -> Plane:
+    """The :class:`Plane` of the kernel's result row (normal towards the sensor), or the error it shows."""
     inside = int(res[6])
     if inside < 3:  # the sample said otherwise; cannot happen, but never return a made-up plane
         _raise_too_few(rows, box, inside)

@@ -66,3 +66,19 @@ def json_string(rospy: Any, obj: Any) -> Any:
     from std_msgs.msg import String
 
     return String(data=json.dumps(obj, allow_nan=False, default=float))
+
+
+class RosNode:
+    """Base of the node classes: the ``rospy`` module they run in and a throttled warning log."""
+
+    def __init__(self, rospy: Any) -> None:
+        self.rospy = rospy
+        self.warn = Throttle(rospy.logwarn)
+
+
+def spin(name: str, node: Callable[[Any], RosNode], argv: Sequence[str] | None) -> int:
+    """Start ROS node ``name`` (remappings from ``argv``), build ``node(rospy)`` and spin until shutdown."""
+    rospy = init_node(name, argv)
+    node(rospy)
+    rospy.spin()
+    return 0

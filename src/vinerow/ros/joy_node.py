@@ -27,7 +27,7 @@ from typing import Any
 
 from vinerow.errors import VinerowError
 from vinerow.records import VelocityCommand
-from vinerow.ros._node import Throttle, init_node, param
+from vinerow.ros._node import RosNode, param, spin
 from vinerow.ros.messages import command_from_twist, joy_fields, robo_io_class, robo_io_from_status, twist_from_command
 from vinerow.ros.recorder import DEFAULT_TOPICS, BagRecorder
 from vinerow.vehicle.arbiter import Arbiter, ArbiterConfig
@@ -40,16 +40,15 @@ TOPIC_IO = "/robo_explorer/io_status"  # B.5 line 169
 TOPIC_STATE = "/robo_explorer/state"  # B.5 line 170
 
 
-class JoyNode:
+class JoyNode(RosNode):
     def __init__(self, rospy: Any) -> None:
         from geometry_msgs.msg import Twist
         from sensor_msgs.msg import Joy
         from std_msgs.msg import String
 
-        self.rospy = rospy
+        super().__init__(rospy)
         self.config = ArbiterConfig()
         self.arbiter = Arbiter(self.config)
-        self.warn = Throttle(rospy.logwarn)
         self.pending_joy: JoyState | None = None
         self.pending_cmd: VelocityCommand | None = None
         ros_home = Path(os.environ.get("ROS_HOME", Path.home() / ".ros"))
@@ -114,7 +113,4 @@ class JoyNode:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    rospy = init_node("control_joy", argv)
-    JoyNode(rospy)
-    rospy.spin()
-    return 0
+    return spin("control_joy", JoyNode, argv)

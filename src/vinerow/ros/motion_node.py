@@ -31,7 +31,7 @@ from vinerow.config import BASE_FRAME, CAMERA_FRAME
 from vinerow.errors import VinerowError
 from vinerow.geometry import Transform, wall_from_plane
 from vinerow.pipeline import PipelineConfig, RowPipeline
-from vinerow.ros._node import Throttle, init_node, param
+from vinerow.ros._node import RosNode, param, spin
 from vinerow.ros.messages import (
     plane_from_wall_msg,
     polygon_points,
@@ -47,20 +47,19 @@ TOPIC_POINT = "wallinfo/base_frame/point"  # B.4 line 176
 TOPIC_POLYGON = "wallinfo/base_frame/polygon"  # B.4 line 177
 
 
-class MotionNode:
+class MotionNode(RosNode):
     def __init__(self, rospy: Any) -> None:
         import tf2_ros
         from geometry_msgs.msg import PointStamped, PolygonStamped, Twist
         from std_msgs.msg import String
 
-        self.rospy = rospy
+        super().__init__(rospy)
         self.base_frame = param(rospy, "base_frame", BASE_FRAME)
         self.camera_frame = param(rospy, "camera_frame", CAMERA_FRAME)
         self.timeout_s = param(rospy, "timeout", 0.3)
         config = PipelineConfig(filter=param(rospy, "filter", "thesis"),
                                 controller=param(rospy, "controller", "thesis"))
         self.pipeline = RowPipeline(config, np.random.default_rng(param(rospy, "seed", 0)))
-        self.warn = Throttle(rospy.logwarn)
         self.tf_buffer = tf2_ros.Buffer()
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.camera_to_base: dict[str, Transform] = {}
@@ -148,7 +147,4 @@ class MotionNode:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    rospy = init_node("motion_control", argv)
-    MotionNode(rospy)
-    rospy.spin()
-    return 0
+    return spin("motion_control", MotionNode, argv)

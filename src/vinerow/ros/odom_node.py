@@ -23,7 +23,7 @@ from vinerow.config import BASE_FRAME, ODOM_FRAME
 from vinerow.errors import VinerowError
 from vinerow.estimation.odometry import EncoderReading, WheelOdometry
 from vinerow.records import SteeringMode
-from vinerow.ros._node import Throttle, init_node, param
+from vinerow.ros._node import RosNode, param, spin
 from vinerow.ros.messages import (
     command_from_twist,
     odometry_msg,
@@ -39,14 +39,14 @@ TOPIC_CMD = "/robo_explorer/cmd_vel"  # B.6 line 176
 TOPIC_ODOM = "/robo_explorer/odom"  # B.6 line 175
 
 
-class OdomNode:
+class OdomNode(RosNode):
     def __init__(self, rospy: Any) -> None:
         import tf2_ros
         from geometry_msgs.msg import Twist
         from nav_msgs.msg import Odometry
         from std_msgs.msg import String
 
-        self.rospy = rospy
+        super().__init__(rospy)
         self.odom_frame = param(rospy, "odom_frame", ODOM_FRAME)
         self.base_frame = param(rospy, "base_frame", BASE_FRAME)
         self.use_encoder_stamp = param(rospy, "use_encoder_stamp", False)
@@ -54,7 +54,6 @@ class OdomNode:
         self.odometry = WheelOdometry()
         self.mode = SteeringMode.TWO_WD  # B.6 line 13: state = "2wd"
         self.steer = 0.0  # B.6: W
-        self.warn = Throttle(rospy.logwarn)
         self.odom_pub = rospy.Publisher(TOPIC_ODOM, Odometry, queue_size=10)
         self.tf = tf2_ros.TransformBroadcaster()
         rospy.Subscriber(TOPIC_STATE, String, self.on_state, queue_size=10)
@@ -95,7 +94,4 @@ class OdomNode:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    rospy = init_node("odom_publisher", argv)
-    OdomNode(rospy)
-    rospy.spin()
-    return 0
+    return spin("odom_publisher", OdomNode, argv)

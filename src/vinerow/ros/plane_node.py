@@ -35,7 +35,7 @@ from vinerow.errors import PlaneNotFound, VinerowError
 from vinerow.perception.crop import CropBox, crop_points
 from vinerow.perception.plane import PlaneConfig, fit_plane, warm_up
 from vinerow.pipeline import PipelineConfig
-from vinerow.ros._node import Throttle, init_node, json_string, param
+from vinerow.ros._node import RosNode, json_string, param, spin
 from vinerow.ros.messages import cloud_from_points, points_from_cloud, stamp_to_s, wall_class, wall_msg_from_plane
 from vinerow.ros.stats import FrameStats
 
@@ -54,19 +54,18 @@ def plane_config_from_params(rospy: Any) -> PlaneConfig:
     return PlaneConfig(threshold_m=param(rospy, "threshold", 0.01), crop=crop)
 
 
-class PlaneNode:
+class PlaneNode(RosNode):
     def __init__(self, rospy: Any) -> None:
         from sensor_msgs.msg import PointCloud2
         from std_msgs.msg import String
 
-        self.rospy = rospy
+        super().__init__(rospy)
         self.config = plane_config_from_params(rospy)
         self.rng = np.random.default_rng(param(rospy, "seed", 0))
         self.frame_id = param(rospy, "frame_id", CAMERA_FRAME)
         self.publish_cropped = param(rospy, "publish_cropped", True)
         self.min_inliers = param(rospy, "min_inliers", PipelineConfig().min_inliers)
         self.stats = FrameStats()
-        self.warn = Throttle(rospy.logwarn)
         warm_up(np.float32)
         self.wall_pub = rospy.Publisher(TOPIC_WALL, wall_class(), queue_size=10)
         self.pc_pub = rospy.Publisher(TOPIC_CROPPED, PointCloud2, queue_size=1)
@@ -101,7 +100,4 @@ class PlaneNode:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    rospy = init_node("plane_detection", argv)
-    PlaneNode(rospy)
-    rospy.spin()
-    return 0
+    return spin("plane_detection", PlaneNode, argv)

@@ -179,45 +179,12 @@ class Arbiter:
     ) -> ArbiterOutput:
         """One tick. ``joy``/``planner``: a new message or None; ``wheels_mode``: feedback, the mode the
         wheels report having reached (``None``: no feedback, wait ``securetime``)."""
-        if not math.isfinite(now_s):
-            raise VehicleError(f"now_s must be finite, got {now_s!r}")
-        if self._last_now is not None and now_s < self._last_now:
-            raise VehicleError(f"time went backwards: {now_s} after {self._last_now}")
-        self._last_now = now_s
+        self._check_time(now_s)
         notes: list[str] = []
+        pressed = self._take_joy(now_s, joy, notes)
+        self._take_planner(now_s, planner, notes)
 
-        pressed: set[int] = set()
-        if joy is not None:
-            try:
-                decoded = decode(joy, self.config.mapping)
-            except InputError as exc:
-                self.malformed_joy += 1
-                notes.append(f"joy message ignored ({exc})")
-            else:
-                prev = self._prev_buttons
-                pressed = {i for i, b in enumerate(decoded.buttons) if b and not (i < len(prev) and prev[i])}
-                self._prev_buttons = decoded.buttons
-                self._joy = decoded
-                self._joy_s = now_s
-                if not self._handshake.armed:
-                    if self._handshake.feed(decoded):
-                        notes.append("handshake complete")
-                    pressed = set()  # nothing else counts until armed
-        if planner is not None:
-            if all(math.isfinite(v) for v in (planner.vx_mps, planner.vy_mps, planner.wz_radps)):
-                self._planner = planner
-                self._planner_s = now_s
-            else:
-                self.malformed_planner += 1
-                notes.append("non-finite planner command ignored")
-
-        mapping = self.config.mapping
-        pad_estop = (
-            mapping.estop_button is not None
-            and self._joy is not None
-            and now_s - self._joy_s <= self.config.joy_timeout_s
-            and bool(self._joy.buttons[mapping.estop_button])
-        )
+        pad_estop = self._pad_estop(now_s)
         if estop or pad_estop:
             self._v = 0.0
             self._auto = False
@@ -232,7 +199,64 @@ class Arbiter:
             pulses = self._modes.update(now_s, wheels_mode)
             return self._output(now_s, pulses, "; ".join([*notes, prompt]))
 
-        # toggles on the rising edge of their button (the listing toggles on every message)
+        self._toggle(now_s, pressed, notes)
+        desire = self._auto_desire(now_s) if self._auto else self._manual_desire(now_s)
+        notes.append(desire.reason)
+        pulses = self._drive(now_s, desire, wheels_mode, notes)
+        return self._output(now_s, pulses, "; ".join(n for n in notes if n))
+
+    def _check_time(self, now_s: float) -> None:
+        if not math.isfinite(now_s):
+            raise VehicleError(f"now_s must be finite, got {now_s!r}")
+        if self._last_now is not None and now_s < self._last_now:
+            raise VehicleError(f"time went backwards: {now_s} after {self._last_now}")
+        self._last_now = now_s
+
+    def _take_joy(self, now_s: float, joy: JoyState | None, notes: list[str]) -> set[int]:
+        """Decode a new joy message (feeding the handshake until armed); the buttons newly pressed once armed."""
+        pressed: set[int] = set()
+        if joy is None:
+            return pressed
+        try:
+            decoded = decode(joy, self.config.mapping)
+        except InputError as exc:
+            self.malformed_joy += 1
+            notes.append(f"joy message ignored ({exc})")
+            return pressed
+        prev = self._prev_buttons
+        pressed = {i for i, b in enumerate(decoded.buttons) if b and not (i < len(prev) and prev[i])}
+        self._prev_buttons = decoded.buttons
+        self._joy = decoded
+        self._joy_s = now_s
+        if not self._handshake.armed:
+            if self._handshake.feed(decoded):
+                notes.append("handshake complete")
+            pressed = set()  # nothing else counts until armed
+        return pressed
+
+    def _take_planner(self, now_s: float, planner: VelocityCommand | None, notes: list[str]) -> None:
+        if planner is None:
+            return
+        if all(math.isfinite(v) for v in (planner.vx_mps, planner.vy_mps, planner.wz_radps)):
+            self._planner = planner
+            self._planner_s = now_s
+        else:
+            self.malformed_planner += 1
+            notes.append("non-finite planner command ignored")
+
+    def _pad_estop(self, now_s: float) -> bool:
+        """The gamepad's e-stop button is held in a message that is still fresh."""
+        mapping = self.config.mapping
+        return (
+            mapping.estop_button is not None
+            and self._joy is not None
+            and now_s - self._joy_s <= self.config.joy_timeout_s
+            and bool(self._joy.buttons[mapping.estop_button])
+        )
+
+    def _toggle(self, now_s: float, pressed: set[int], notes: list[str]) -> None:
+        """Toggles on the rising edge of their button (the listing toggles on every message)."""
+        mapping = self.config.mapping
         if mapping.auto_button in pressed:
             self._auto = not self._auto
             self._auto_since_s = now_s
@@ -244,10 +268,11 @@ class Arbiter:
             self._light = not self._light
             notes.append("light on" if self._light else "light off")
 
-        desire = self._auto_desire(now_s) if self._auto else self._manual_desire(now_s)
-        notes.append(desire.reason)
-
-        pulses = ()
+    def _drive(
+        self, now_s: float, desire: _Desire, wheels_mode: SteeringMode | None, notes: list[str]
+    ) -> tuple[str, ...]:
+        """Follow ``desire``: wait for a mode change, ramp down to start one, else steer and ramp the speed."""
+        pulses: tuple[str, ...] = ()
         if self._modes.transitioning:
             self._v = 0.0
             pulses = self._modes.update(now_s, wheels_mode)
@@ -266,7 +291,7 @@ class Arbiter:
             if desire.steer_rad is not None:
                 self._steer = desire.steer_rad if desire.mode in (SteeringMode.TWO_WD, SteeringMode.FOUR_WD) else 0.0
             self._v = ramp_toward(self._v, desire.target, self._ramp)
-        return self._output(now_s, pulses, "; ".join(n for n in notes if n))
+        return pulses
 
     # --------------------------------------------------------------- desires
     def _stop(self, reason: str) -> _Desire:
