@@ -33,6 +33,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from vinerow.checks import check_in_range, check_positive
 from vinerow.errors import ConfigError, InvalidCloud, PlaneNotFound
 from vinerow.perception import _kernels as k
 from vinerow.perception.crop import NO_CROP_BOUNDS, CropBox, as_point_rows
@@ -95,14 +96,10 @@ class PlaneConfig:
     max_angle_deg: float | None = None  # B.2 line 8: maxAngularDistance
 
     def __post_init__(self) -> None:
-        t = self.threshold_m
-        if not (isinstance(t, (int, float)) and math.isfinite(t) and t > 0):
-            raise ConfigError(f"PlaneConfig.threshold_m must be a positive finite number, got {t!r}")
+        check_positive(self.threshold_m, "PlaneConfig.threshold_m")
         if self.crop is not None and not isinstance(self.crop, CropBox):
             raise ConfigError(f"PlaneConfig.crop must be a CropBox or None, got {type(self.crop).__name__}")
-        c = self.confidence
-        if not (isinstance(c, (int, float)) and 0.0 < c < 1.0):
-            raise ConfigError(f"PlaneConfig.confidence must be in (0, 1), got {c!r}")
+        check_in_range(self.confidence, "PlaneConfig.confidence", 0.0, 1.0, low_open=True, high_open=True)
         m = self.max_iterations
         if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
             raise ConfigError(f"PlaneConfig.max_iterations must be a whole number >= 1, got {m!r}")
@@ -115,9 +112,7 @@ class PlaneConfig:
                     f"PlaneConfig.reference_normal must be three finite numbers, not all zero, "
                     f"got {self.reference_normal!r}"
                 )
-            a = self.max_angle_deg
-            if not (isinstance(a, (int, float)) and 0.0 < a <= 90.0):
-                raise ConfigError(f"PlaneConfig.max_angle_deg must be in (0, 90], got {a!r}")
+            check_in_range(self.max_angle_deg, "PlaneConfig.max_angle_deg", 0.0, 90.0, low_open=True)
 
     @classmethod
     def matlab_b2(cls) -> PlaneConfig:

@@ -30,6 +30,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from vinerow.checks import check_in_range, check_integer, check_positive
 from vinerow.errors import ConfigError, InvalidCloud
 from vinerow.perception.crop import CropBox, as_point_rows
 from vinerow.records import Plane
@@ -45,15 +46,9 @@ class QualityConfig:
     up_camera: tuple[float, float, float] = (0.0, -1.0, 0.0)  # vertical in the camera optical frame (y down)
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.threshold_m, (int, float)) and math.isfinite(self.threshold_m)
-                and self.threshold_m > 0):
-            raise ConfigError(f"QualityConfig.threshold_m must be a positive finite number, got {self.threshold_m!r}")
-        if (isinstance(self.min_column_inliers, bool) or not isinstance(self.min_column_inliers, int)
-                or self.min_column_inliers < 1):
-            raise ConfigError(
-                f"QualityConfig.min_column_inliers must be an integer >= 1, got {self.min_column_inliers!r}")
-        if not (isinstance(self.hfov_deg, (int, float)) and 0 < self.hfov_deg < 180):
-            raise ConfigError(f"QualityConfig.hfov_deg must be in (0, 180), got {self.hfov_deg!r}")
+        check_positive(self.threshold_m, "QualityConfig.threshold_m")
+        check_integer(self.min_column_inliers, "QualityConfig.min_column_inliers", minimum=1)
+        check_in_range(self.hfov_deg, "QualityConfig.hfov_deg", 0.0, 180.0, low_open=True, high_open=True)
         up = np.asarray(self.up_camera, dtype=float)
         if up.shape != (3,) or not np.all(np.isfinite(up)) or float(np.linalg.norm(up)) < 1e-9:
             raise ConfigError(f"QualityConfig.up_camera must be a non-zero 3-vector, got {self.up_camera!r}")

@@ -105,17 +105,7 @@ def synthetic_wall_frame(
     Positive yaw turns the wall's normal towards +x.  Deterministic for a
     given ``rng`` state.
     """
-    if not (math.isfinite(distance_m) and distance_m > 0.05):
-        raise ConfigError(f"distance_m must be a finite distance > 0.05 m, got {distance_m!r}")
-    if not (math.isfinite(yaw_deg) and abs(yaw_deg) < 60.0):
-        raise ConfigError(f"yaw_deg must be within (-60, 60) degrees, got {yaw_deg!r}")
-    for name, value in (("leaf_fraction", leaf_fraction), ("gap_fraction", gap_fraction)):
-        if not 0.0 <= value < 1.0:
-            raise ConfigError(f"{name} must be in [0, 1), got {value!r}")
-    if not 0.0 <= dropout_fraction < 1.0:
-        raise ConfigError(f"dropout_fraction must be in [0, 1), got {dropout_fraction!r}")
-    if not canopy_bottom_m < canopy_top_m:
-        raise ConfigError("canopy_bottom_m must be below canopy_top_m")
+    _check_scene(distance_m, yaw_deg, leaf_fraction, gap_fraction, dropout_fraction, canopy_bottom_m, canopy_top_m)
     k = intrinsics
     h, w = k.height, k.width
     yaw = math.radians(yaw_deg)
@@ -141,24 +131,9 @@ def synthetic_wall_frame(
     proud = rng.uniform(0.02, 0.12, size=(h, w))
     z_leaf = (distance_m - proud) / along
     z[leaves] = z_leaf[leaves]
-    # through the gaps and below the canopy: the next row, or the ground, whichever comes first
-    z_next = (distance_m + row_spacing_m) / along
-    z_ground = np.where(ry > 1e-6, camera_height_m / np.maximum(ry, 1e-6), np.inf)
     behind = (gaps | ~on_canopy) & ~leaves
-    z_behind = np.minimum(z_next, z_ground)
-    height_next = camera_height_m - ry * z_next
-    sees_next = (z_next <= z_ground) & (height_next > canopy_bottom_m) & (height_next < canopy_top_m)
-    sees_ground = z_ground < z_next
-    visible_behind = behind & (sees_next | sees_ground) & (z_behind < 10.0)
-    z[visible_behind] = z_behind[visible_behind]
-
-    # stereo depth noise along the ray, growing with z^2
-    z = z + rng.standard_normal((h, w)) * noise_coeff * np.square(np.nan_to_num(z, nan=0.0))
-
-    # NaN dropouts: half isolated pixels, half in small blocks
-    drop = rng.random((h, w)) < dropout_fraction / 2
-    drop |= _blobs(rng, (h, w), dropout_fraction / 2, cell=6)
-    z[drop] = np.nan
+    _see_behind(z, behind, ry, along, distance_m, camera_height_m, canopy_bottom_m, canopy_top_m, row_spacing_m)
+    z, drop = _sensor(rng, z, noise_coeff, dropout_fraction)
     wall &= ~drop
 
     pts = np.empty((h, w, 3), dtype=np.float32)
@@ -166,3 +141,59 @@ def synthetic_wall_frame(
     pts[..., 1] = ry * z
     pts[..., 2] = z
     return SyntheticFrame(points=pts, normal=-n_away, offset_m=float(distance_m), wall_mask=wall)
+
+
+def _check_scene(
+    distance_m: float,
+    yaw_deg: float,
+    leaf_fraction: float,
+    gap_fraction: float,
+    dropout_fraction: float,
+    canopy_bottom_m: float,
+    canopy_top_m: float,
+) -> None:
+    if not (math.isfinite(distance_m) and distance_m > 0.05):
+        raise ConfigError(f"distance_m must be a finite distance > 0.05 m, got {distance_m!r}")
+    if not (math.isfinite(yaw_deg) and abs(yaw_deg) < 60.0):
+        raise ConfigError(f"yaw_deg must be within (-60, 60) degrees, got {yaw_deg!r}")
+    for name, value in (("leaf_fraction", leaf_fraction), ("gap_fraction", gap_fraction)):
+        if not 0.0 <= value < 1.0:
+            raise ConfigError(f"{name} must be in [0, 1), got {value!r}")
+    if not 0.0 <= dropout_fraction < 1.0:
+        raise ConfigError(f"dropout_fraction must be in [0, 1), got {dropout_fraction!r}")
+    if not canopy_bottom_m < canopy_top_m:
+        raise ConfigError("canopy_bottom_m must be below canopy_top_m")
+
+
+def _see_behind(
+    z: FloatArray,
+    behind: NDArray[np.bool_],
+    ry: FloatArray,
+    along: FloatArray,
+    distance_m: float,
+    camera_height_m: float,
+    canopy_bottom_m: float,
+    canopy_top_m: float,
+    row_spacing_m: float,
+) -> None:
+    """Fill ``z`` where the rays pass the canopy (``behind``): the next row, or the ground, whichever comes first."""
+    z_next = (distance_m + row_spacing_m) / along
+    z_ground = np.where(ry > 1e-6, camera_height_m / np.maximum(ry, 1e-6), np.inf)
+    z_behind = np.minimum(z_next, z_ground)
+    height_next = camera_height_m - ry * z_next
+    sees_next = (z_next <= z_ground) & (height_next > canopy_bottom_m) & (height_next < canopy_top_m)
+    sees_ground = z_ground < z_next
+    visible_behind = behind & (sees_next | sees_ground) & (z_behind < 10.0)
+    z[visible_behind] = z_behind[visible_behind]
+
+
+def _sensor(
+    rng: np.random.Generator, z: FloatArray, noise_coeff: float, dropout_fraction: float
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """The stereo depth noise (along the ray, growing with z^2) and the NaN dropouts (half isolated, half blocks)."""
+    h, w = z.shape
+    z = z + rng.standard_normal((h, w)) * noise_coeff * np.square(np.nan_to_num(z, nan=0.0))
+    drop = rng.random((h, w)) < dropout_fraction / 2
+    drop |= _blobs(rng, (h, w), dropout_fraction / 2, cell=6)
+    z[drop] = np.nan
+    return z, drop

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from vinerow.checks import check_finite, check_positive
 from vinerow.config import RobotGeometry
 from vinerow.errors import ConfigError, InputError, VehicleError
 from vinerow.records import DriveCommand, SteeringMode, VelocityCommand
@@ -60,9 +61,7 @@ class ArbiterConfig:
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "max_pwm", "max_speed_mps", "joy_timeout_s", "planner_timeout_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"ArbiterConfig.{name} must be a positive number, got {value!r}")
+            check_positive(getattr(self, name), f"ArbiterConfig.{name}")
         if self.auto_drive_mode not in (SteeringMode.TWO_WD, SteeringMode.FOUR_WD):
             raise ConfigError(f"ArbiterConfig.auto_drive_mode must be 2wd or 4wd, got {self.auto_drive_mode!r}")
         _ = (self.ramp, self.modes)  # validate the ramp values and transition times
@@ -206,8 +205,7 @@ class Arbiter:
         return self._output(now_s, pulses, "; ".join(n for n in notes if n))
 
     def _check_time(self, now_s: float) -> None:
-        if not math.isfinite(now_s):
-            raise VehicleError(f"now_s must be finite, got {now_s!r}")
+        check_finite(now_s, "now_s", error=VehicleError)
         if self._last_now is not None and now_s < self._last_now:
             raise VehicleError(f"time went backwards: {now_s} after {self._last_now}")
         self._last_now = now_s

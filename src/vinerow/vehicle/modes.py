@@ -21,10 +21,10 @@ pulse.  Nothing may move meanwhile: the arbiter holds the speed at zero.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from vinerow.errors import ConfigError, VehicleError
+from vinerow.checks import check_finite, check_positive
+from vinerow.errors import VehicleError
 from vinerow.records import SteeringMode
 
 
@@ -65,10 +65,8 @@ class ModeConfig:
     pulse_gap_s: float = 1.0  # B.5: sleep(1) after each robo_io pulse
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.securetime_s) and self.securetime_s >= 0):
-            raise ConfigError(f"ModeConfig.securetime_s must be >= 0, got {self.securetime_s!r}")
-        if not (math.isfinite(self.pulse_gap_s) and self.pulse_gap_s >= 0):
-            raise ConfigError(f"ModeConfig.pulse_gap_s must be >= 0, got {self.pulse_gap_s!r}")
+        check_positive(self.securetime_s, "ModeConfig.securetime_s", allow_zero=True)
+        check_positive(self.pulse_gap_s, "ModeConfig.pulse_gap_s", allow_zero=True)
 
 
 class ModeMachine:
@@ -136,8 +134,7 @@ class ModeMachine:
 
     def update(self, now_s: float, wheels_mode: SteeringMode | None = None) -> tuple[str, ...]:
         """Advance to ``now_s``; returns the pulses to send now. ``wheels_mode``: wheel feedback, if any."""
-        if not math.isfinite(now_s):
-            raise VehicleError(f"now_s must be finite, got {now_s!r}")
+        check_finite(now_s, "now_s", error=VehicleError)
         if self._target is None:
             return ()
         sent: list[str] = []

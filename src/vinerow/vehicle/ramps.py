@@ -20,7 +20,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vinerow.errors import ConfigError, VehicleError
+from vinerow.checks import check_finite, check_positive
+from vinerow.errors import VehicleError
 
 
 @dataclass(frozen=True)
@@ -31,9 +32,7 @@ class RampConfig:
 
     def __post_init__(self) -> None:
         for name in ("accel_per_tick", "decel_per_tick", "secure_bound"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"RampConfig.{name} must be a positive number, got {value!r}")
+            check_positive(getattr(self, name), f"RampConfig.{name}")
 
     @property
     def max_step(self) -> float:
@@ -51,15 +50,10 @@ class RampConfig:
 _EPS = 1e-12  # float slack so 0.12 - 0.05 counts as "within 0.07"
 
 
-def _check(value: float, name: str) -> None:
-    if not math.isfinite(value):
-        raise VehicleError(f"ramp {name} must be finite, got {value!r}")
-
-
 def ramp_toward(speed: float, target: float, config: RampConfig = RampConfig()) -> float:
     """One tick of the thesis ramp from ``speed`` towards ``target`` (direction bug fixed)."""
-    _check(speed, "speed")
-    _check(target, "target")
+    check_finite(speed, "ramp speed", error=VehicleError)
+    check_finite(target, "ramp target", error=VehicleError)
     gap = target - speed
     if abs(gap) <= config.secure_bound + _EPS:
         return target
@@ -71,7 +65,7 @@ def ramp_toward(speed: float, target: float, config: RampConfig = RampConfig()) 
 
 def shutdown_step(speed: float, config: RampConfig = RampConfig()) -> float:
     """One tick of ``SecureVelShutdown`` (B.5 lines 713-724): towards zero, snapping inside the bound."""
-    _check(speed, "speed")
+    check_finite(speed, "ramp speed", error=VehicleError)
     if abs(speed) > config.secure_bound + _EPS:
         return math.copysign(abs(speed) - config.decel_per_tick, speed)
     return 0.0
