@@ -120,8 +120,8 @@ class _Row:
 class WheelForces:
     """Steady-state wheel-soil forces, one entry per wheel (arrays of the broadcast input shape).
 
-    ``values`` holds the rows below in one ``(6, *shape)`` array (one
-    allocation per call); the properties are views into it.
+    ``values`` holds the six rows in one ``(6, *shape)`` array (one allocation per
+    call); the named row attributes are views into it.
     ``drawbar_pull_n`` is along the wheel's heading (positive pushes the wheel
     forward), ``torque_nm`` is the driving torque the soil resists (positive
     when driving), ``lateral_force_n`` is the soil's lateral reaction
