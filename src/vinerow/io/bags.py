@@ -303,15 +303,20 @@ def _deserialize_cdr(typestore: Any, data: bytes, msgtype: str) -> Any:
     return typestore.deserialize_cdr(data, msgtype)
 
 
+def _write_items(writer: Any, typestore: Any, items: list[_Item], serialize: Callable[[Any, str], Any]) -> None:
+    """Write ``items`` through an open rosbags writer, one connection per topic."""
+    conns: dict[str, Any] = {}
+    for t_ns, tp, mt, m in items:
+        if tp not in conns:
+            conns[tp] = writer.add_connection(tp, mt, typestore=typestore)
+        writer.write(conns[tp], t_ns, serialize(m, mt))
+
+
 def _write_ros1(path: Path, typestore: Any, items: list[_Item]) -> None:
     from rosbags.rosbag1 import Writer
 
     with Writer(path) as writer:
-        conns: dict[str, Any] = {}
-        for t_ns, tp, mt, m in items:
-            if tp not in conns:
-                conns[tp] = writer.add_connection(tp, mt, typestore=typestore)
-            writer.write(conns[tp], t_ns, typestore.serialize_ros1(m, mt))
+        _write_items(writer, typestore, items, typestore.serialize_ros1)
 
 
 def _ros2_writer(plugin: str) -> Callable[[Path, Any, list[_Item]], None]:
@@ -321,11 +326,7 @@ def _ros2_writer(plugin: str) -> Callable[[Path, Any, list[_Item]], None]:
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         with Writer(path, version=9, storage_plugin=StoragePlugin[plugin]) as writer:
-            conns: dict[str, Any] = {}
-            for t_ns, tp, mt, m in items:
-                if tp not in conns:
-                    conns[tp] = writer.add_connection(tp, mt, typestore=typestore)
-                writer.write(conns[tp], t_ns, typestore.serialize_cdr(m, mt))
+            _write_items(writer, typestore, items, typestore.serialize_cdr)
 
     return write
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -155,9 +156,12 @@ def fit_plane(
     return _plane_from(res, rows, box, float(config.threshold_m))
 
 
-@dataclass(frozen=True)
-class _Sample:
-    """The RANSAC sample: ``m`` points inside the box as float32 columns, and how it was drawn."""
+class _Sample(NamedTuple):
+    """The RANSAC sample: ``m`` points inside the box as float32 columns, and how it was drawn.
+
+    A named tuple, not a frozen dataclass: built once per fit, and a frozen dataclass's ``__init__`` costs
+    microseconds, a visible share of the per-call overhead on small clouds.
+    """
 
     xs: NDArray[np.float32]
     ys: NDArray[np.float32]
