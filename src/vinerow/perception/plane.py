@@ -29,7 +29,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -149,33 +148,27 @@ def fit_plane(
     seeds = _seeds(word)
     box = config.crop
     bounds = _bounds_array(box.bounds() if box is not None else NO_CROP_BOUNDS, rows.dtype.char)
-    sample = _sample(rows, box, bounds, seeds)
+    xs, ys, zs, m, center, census = _sample(rows, box, bounds, seeds)
     ref, cos_min = _reference(config)
-    hyp = _ransac(sample, config, seeds[2], ref, cos_min)
-    res = _refine_and_count(rows, box, bounds, sample, hyp, config, ref, cos_min)
+    hyp = _ransac(xs, ys, zs, m, config, seeds[2], ref, cos_min)
+    res = _refine_and_count(rows, bounds, xs, ys, zs, m, center, census, hyp, config, ref, cos_min)
     return _plane_from(res, rows, box, float(config.threshold_m))
 
 
-class _Sample(NamedTuple):
-    """The RANSAC sample: ``m`` points inside the box as float32 columns, and how it was drawn.
-
-    A named tuple, not a frozen dataclass: built once per fit, and a frozen dataclass's ``__init__`` costs
-    microseconds, a visible share of the per-call overhead on small clouds.
-    """
-
-    xs: NDArray[np.float32]
-    ys: NDArray[np.float32]
-    zs: NDArray[np.float32]
-    m: int
-    center: NDArray[np.float64]  # filled by the shuffle kernel: the sample's centroid
-    stride: int  # one point drawn per ``stride`` rows (1: every point inside the box)
-    kept: float  # fraction of the strata whose draw was inside the box
+# The steps pass plain arrays and tuples, not a record of the sample: a fit of a small cloud costs some 30 us,
+# and building and reading a named tuple or a dataclass per fit adds microseconds to that.
+_SampleColumns = tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32], int, NDArray[np.float64], bool]
 
 
 def _sample(
     rows: NDArray[np.floating], box: CropBox | None, bounds: NDArray[np.floating], seeds: tuple[int, int, int, int]
-) -> _Sample:
-    """Step 1: a strided sample of the points inside the box (every k-th inside point when too few land in it)."""
+) -> _SampleColumns:
+    """Step 1: a strided sample of the points inside the box (every k-th inside point when too few land in it).
+
+    Returns the ``m`` sampled points as float32 columns ``xs, ys, zs``, their centroid, and whether the full
+    passes should first take a census of the blocks holding points inside the box (the box keeps little of a
+    large cloud: the sample's kept fraction is small).
+    """
     n_raw = rows.shape[0]
     stride = max(1, n_raw // SAMPLE_SIZE)
     buf = np.empty((-(-n_raw // stride), 3), dtype=np.float32)
@@ -195,7 +188,7 @@ def _sample(
     zs = np.empty(m, np.float32)
     center = np.zeros(3)
     k.shuffle_to_columns(buf, m, seeds[1], xs, ys, zs, center)
-    return _Sample(xs, ys, zs, m, center, stride, kept)
+    return xs, ys, zs, m, center, box is not None and stride > 1 and kept < CENSUS_BELOW
 
 
 def _reference(config: PlaneConfig) -> tuple[NDArray[np.float64] | None, float]:
@@ -210,15 +203,22 @@ def _reference(config: PlaneConfig) -> tuple[NDArray[np.float64] | None, float]:
 
 
 def _ransac(
-    sample: _Sample, config: PlaneConfig, seed: int, ref: NDArray[np.float64] | None, cos_min: float
+    xs: NDArray[np.float32],
+    ys: NDArray[np.float32],
+    zs: NDArray[np.float32],
+    m: int,
+    config: PlaneConfig,
+    seed: int,
+    ref: NDArray[np.float64] | None,
+    cos_min: float,
 ) -> NDArray[np.float64]:
     """Step 2: the best hypothesis ``(a, b, c, d)`` of RANSAC on the sample; PlaneNotFound when there is none."""
     hyp = np.zeros(4)
     best, _iterations = k.ransac(
-        sample.xs,
-        sample.ys,
-        sample.zs,
-        sample.m,
+        xs,
+        ys,
+        zs,
+        m,
         float(config.threshold_m),
         float(config.confidence),
         int(config.max_iterations),
@@ -235,15 +235,19 @@ def _ransac(
                 f"no plane through 3 points has its normal within {config.max_angle_deg} deg of "
                 f"{config.reference_normal} (or all points are collinear or coincident)"
             )
-        raise PlaneNotFound(f"all {sample.m} sampled points are collinear or coincident: they define no plane")
+        raise PlaneNotFound(f"all {m} sampled points are collinear or coincident: they define no plane")
     return hyp
 
 
 def _refine_and_count(
     rows: NDArray[np.floating],
-    box: CropBox | None,
     bounds: NDArray[np.floating],
-    sample: _Sample,
+    xs: NDArray[np.float32],
+    ys: NDArray[np.float32],
+    zs: NDArray[np.float32],
+    m: int,
+    center: NDArray[np.float64],
+    census: bool,
     hyp: NDArray[np.float64],
     config: PlaneConfig,
     ref: NDArray[np.float64] | None,
@@ -251,22 +255,22 @@ def _refine_and_count(
 ) -> NDArray[np.float64]:
     """Step 3: refine on the sample, then full passes (inliers of the hypothesis, refit, recount).
 
-    When the box keeps little of the cloud (the sample's kept fraction), one
-    light census pass lists the blocks that hold a point inside the box and
-    the two passes read only those (exact: the other blocks add nothing).
-    Returns the kernel's result row: plane (4), inlier count, inlier sum of
-    squared distances, points inside, collinearity measure.
+    With ``census``, one light pass first lists the blocks that hold a point
+    inside the box and the two passes read only those (exact: the other
+    blocks add nothing).  Returns the kernel's result row: plane (4), inlier
+    count, inlier sum of squared distances, points inside, collinearity
+    measure.
     """
     t = float(config.threshold_m)
     nb = -1
-    if box is not None and sample.stride > 1 and sample.kept < CENSUS_BELOW:
+    if census:
         blocks = np.empty(-(-rows.shape[0] // CENSUS_BLOCK), np.int32)  # N / 32 bytes
         nb = int(k.census_blocks(rows.reshape(-1), bounds, CENSUS_BLOCK, blocks))
     else:
         blocks = np.empty(1, np.int32)
     res = np.zeros(8)
     k.refine_and_count(
-        rows.reshape(-1), bounds, sample.xs, sample.ys, sample.zs, sample.m, hyp, t, sample.center,
+        rows.reshape(-1), bounds, xs, ys, zs, m, hyp, t, center,
         ref if ref is not None else _NO_REF, cos_min, bool(config.refine), res, blocks, nb, CENSUS_BLOCK,
     )  # fmt: skip
     return res
