@@ -33,6 +33,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from vinerow.checks import check_in_range, check_positive
 from vinerow.errors import ConfigError, InvalidCloud, PlaneNotFound
 from vinerow.perception import _kernels as k
 from vinerow.perception.crop import NO_CROP_BOUNDS, CropBox, as_point_rows
@@ -95,14 +96,10 @@ class PlaneConfig:
     max_angle_deg: float | None = None  # B.2 line 8: maxAngularDistance
 
     def __post_init__(self) -> None:
-        t = self.threshold_m
-        if not (isinstance(t, (int, float)) and math.isfinite(t) and t > 0):
-            raise ConfigError(f"PlaneConfig.threshold_m must be a positive finite number, got {t!r}")
+        check_positive(self.threshold_m, "PlaneConfig.threshold_m")
         if self.crop is not None and not isinstance(self.crop, CropBox):
             raise ConfigError(f"PlaneConfig.crop must be a CropBox or None, got {type(self.crop).__name__}")
-        c = self.confidence
-        if not (isinstance(c, (int, float)) and 0.0 < c < 1.0):
-            raise ConfigError(f"PlaneConfig.confidence must be in (0, 1), got {c!r}")
+        check_in_range(self.confidence, "PlaneConfig.confidence", 0.0, 1.0, low_open=True, high_open=True)
         m = self.max_iterations
         if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
             raise ConfigError(f"PlaneConfig.max_iterations must be a whole number >= 1, got {m!r}")
@@ -115,9 +112,7 @@ class PlaneConfig:
                     f"PlaneConfig.reference_normal must be three finite numbers, not all zero, "
                     f"got {self.reference_normal!r}"
                 )
-            a = self.max_angle_deg
-            if not (isinstance(a, (int, float)) and 0.0 < a <= 90.0):
-                raise ConfigError(f"PlaneConfig.max_angle_deg must be in (0, 90], got {a!r}")
+            check_in_range(self.max_angle_deg, "PlaneConfig.max_angle_deg", 0.0, 90.0, low_open=True)
 
     @classmethod
     def matlab_b2(cls) -> PlaneConfig:
@@ -153,9 +148,28 @@ def fit_plane(
     seeds = _seeds(word)
     box = config.crop
     bounds = _bounds_array(box.bounds() if box is not None else NO_CROP_BOUNDS, rows.dtype.char)
-    n_raw = rows.shape[0]
+    xs, ys, zs, m, center, census = _sample(rows, box, bounds, seeds)
+    ref, cos_min = _reference(config)
+    hyp = _ransac(xs, ys, zs, m, config, seeds[2], ref, cos_min)
+    res = _refine_and_count(rows, bounds, xs, ys, zs, m, center, census, hyp, config, ref, cos_min)
+    return _plane_from(res, rows, box, float(config.threshold_m))
 
-    # 1. sample
+
+# The steps pass plain arrays and tuples, not a record of the sample: a fit of a small cloud costs some 30 us,
+# and building and reading a named tuple or a dataclass per fit adds microseconds to that.
+_SampleColumns = tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32], int, NDArray[np.float64], bool]
+
+
+def _sample(
+    rows: NDArray[np.floating], box: CropBox | None, bounds: NDArray[np.floating], seeds: tuple[int, int, int, int]
+) -> _SampleColumns:
+    """Step 1: a strided sample of the points inside the box (every k-th inside point when too few land in it).
+
+    Returns the ``m`` sampled points as float32 columns ``xs, ys, zs``, their centroid, and whether the full
+    passes should first take a census of the blocks holding points inside the box (the box keeps little of a
+    large cloud: the sample's kept fraction is small).
+    """
+    n_raw = rows.shape[0]
     stride = max(1, n_raw // SAMPLE_SIZE)
     buf = np.empty((-(-n_raw // stride), 3), dtype=np.float32)
     m = int(k.sample_strided(rows, bounds, stride, seeds[0], buf)) if n_raw else 0
@@ -174,14 +188,31 @@ def fit_plane(
     zs = np.empty(m, np.float32)
     center = np.zeros(3)
     k.shuffle_to_columns(buf, m, seeds[1], xs, ys, zs, center)
+    return xs, ys, zs, m, center, box is not None and stride > 1 and kept < CENSUS_BELOW
 
-    # 2. RANSAC on the sample
+
+def _reference(config: PlaneConfig) -> tuple[NDArray[np.float64] | None, float]:
+    """The unit reference normal and the cosine of the largest allowed angle to it (B.2), or (None, -2)."""
     ref: NDArray[np.float64] | None = None
     cos_min = -2.0
     if config.reference_normal is not None and config.max_angle_deg is not None:
         ref = np.asarray(config.reference_normal, dtype=np.float64)
         ref = ref / np.linalg.norm(ref)
         cos_min = math.cos(math.radians(config.max_angle_deg)) - 1e-12
+    return ref, cos_min
+
+
+def _ransac(
+    xs: NDArray[np.float32],
+    ys: NDArray[np.float32],
+    zs: NDArray[np.float32],
+    m: int,
+    config: PlaneConfig,
+    seed: int,
+    ref: NDArray[np.float64] | None,
+    cos_min: float,
+) -> NDArray[np.float64]:
+    """Step 2: the best hypothesis ``(a, b, c, d)`` of RANSAC on the sample; PlaneNotFound when there is none."""
     hyp = np.zeros(4)
     best, _iterations = k.ransac(
         xs,
@@ -191,7 +222,7 @@ def fit_plane(
         float(config.threshold_m),
         float(config.confidence),
         int(config.max_iterations),
-        seeds[2],
+        seed,
         ref if ref is not None else _NO_REF,
         cos_min,
         hyp,
@@ -205,14 +236,35 @@ def fit_plane(
                 f"{config.reference_normal} (or all points are collinear or coincident)"
             )
         raise PlaneNotFound(f"all {m} sampled points are collinear or coincident: they define no plane")
-    t = float(config.threshold_m)
+    return hyp
 
-    # 3. refine on the sample, then full passes: inliers of the hypothesis, refit, recount.  When the box keeps
-    # little of the cloud (the sample's kept fraction), one light census pass lists the blocks that hold a point
-    # inside the box and the two passes read only those (exact: the other blocks add nothing).
+
+def _refine_and_count(
+    rows: NDArray[np.floating],
+    bounds: NDArray[np.floating],
+    xs: NDArray[np.float32],
+    ys: NDArray[np.float32],
+    zs: NDArray[np.float32],
+    m: int,
+    center: NDArray[np.float64],
+    census: bool,
+    hyp: NDArray[np.float64],
+    config: PlaneConfig,
+    ref: NDArray[np.float64] | None,
+    cos_min: float,
+) -> NDArray[np.float64]:
+    """Step 3: refine on the sample, then full passes (inliers of the hypothesis, refit, recount).
+
+    With ``census``, one light pass first lists the blocks that hold a point
+    inside the box and the two passes read only those (exact: the other
+    blocks add nothing).  Returns the kernel's result row: plane (4), inlier
+    count, inlier sum of squared distances, points inside, collinearity
+    measure.
+    """
+    t = float(config.threshold_m)
     nb = -1
-    if box is not None and stride > 1 and kept < CENSUS_BELOW:
-        blocks = np.empty(-(-n_raw // CENSUS_BLOCK), np.int32)  # N / 32 bytes
+    if census:
+        blocks = np.empty(-(-rows.shape[0] // CENSUS_BLOCK), np.int32)  # N / 32 bytes
         nb = int(k.census_blocks(rows.reshape(-1), bounds, CENSUS_BLOCK, blocks))
     else:
         blocks = np.empty(1, np.int32)
@@ -221,6 +273,11 @@ def fit_plane(
         rows.reshape(-1), bounds, xs, ys, zs, m, hyp, t, center,
         ref if ref is not None else _NO_REF, cos_min, bool(config.refine), res, blocks, nb, CENSUS_BLOCK,
     )  # fmt: skip
+    return res
+
+
+def _plane_from(res: NDArray[np.float64], rows: NDArray[np.floating], box: CropBox | None, t: float) -> Plane:
+    """The :class:`Plane` of the kernel's result row (normal towards the sensor), or the error it shows."""
     inside = int(res[6])
     if inside < 3:  # the sample said otherwise; cannot happen, but never return a made-up plane
         _raise_too_few(rows, box, inside)
