@@ -24,6 +24,7 @@ LAYERS: dict[str, int] = {
     "sim": 3,
     "io": 4,
     "ros": 5,
+    "sweep": 5,  # runs simulations (sim) and writes files with io's helpers; the CLI calls it
     "cli": 6,  # the command line may start the ROS nodes (vinerow ros)
     "__main__": 7,
     "__init__": 0,

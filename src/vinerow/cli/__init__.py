@@ -24,7 +24,7 @@ from vinerow.cli._common import OneLineParser
 from vinerow.errors import VinerowError
 
 # Subcommand modules in the order --help lists them.
-COMMANDS = ("sim", "plane", "replay", "odom", "terra", "compare", "teleop", "ros")
+COMMANDS = ("sim", "plane", "replay", "odom", "terra", "compare", "sweep", "teleop", "ros")
 
 EXIT_OK = 0
 EXIT_FAILURE = 1  # the command ran but its result is a failure (e.g. a collision in sim)

@@ -1,0 +1,129 @@
+"""One sweep run on a worker: the default runner (a closed-loop simulation) and the wrapper that times it.
+
+A *runner* is any picklable function ``params -> metrics`` (a dict): the
+default :func:`simulate` runs a scenario; tests and other studies pass their
+own.  :func:`run_task` is what a Dask worker executes: it calls the runner and
+returns the run's record (``status`` ``"ok"`` with the metrics and the wall
+time, or ``"failed"`` with the error).  A :class:`~vinerow.errors.VinerowError`
+is a property of the parameters (a world the config cannot follow, an
+impossible setting) and is recorded at once; any other exception propagates,
+so Dask retries the task (``retries=`` on submit) before the client records it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from vinerow.errors import VinerowError
+from vinerow.io.jsonable import to_jsonable
+from vinerow.sweep.overrides import apply_overrides, check_override, replace_path, split_overrides
+
+Runner = Callable[[dict[str, Any]], Mapping[str, Any]]
+
+
+def error_text(exc: BaseException) -> str:
+    """``Type: message`` of an exception, on one line."""
+    message = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {message}" if message else type(exc).__name__
+
+
+def run_task(runner: Runner, params: dict[str, Any]) -> dict[str, Any]:
+    """Run one set of parameters; the record's ``status``, ``metrics``, ``wall_s`` and ``error``."""
+    start = time.perf_counter()
+    try:
+        metrics = runner(dict(params))
+    except VinerowError as exc:
+        return {"status": "failed", "metrics": None, "wall_s": time.perf_counter() - start,
+                "error": error_text(exc)}
+    return {"status": "ok", "metrics": to_jsonable(dict(metrics)), "wall_s": time.perf_counter() - start,
+            "error": None}
+
+
+def warm_up() -> float:
+    """A 1 s simulation of ``straight``: loads (or compiles) the numba kernels in this process; its wall time."""
+    start = time.perf_counter()
+    simulate({"scenario": "straight", "seed": 0, "max_time_s": 1.0})
+    return time.perf_counter() - start
+
+
+def simulate(params: dict[str, Any]) -> dict[str, Any]:
+    """The default runner: a scenario's closed-loop run with the parameters of a sweep run; its metrics.
+
+    Without ``loop.*`` or ``pipeline.*`` fields it is exactly
+    :func:`vinerow.sim.scenarios.run_scenario` (with the ``camera.*`` fields
+    applied to the scenario's camera and the ``world.*`` fields to its world).
+    """
+    from vinerow.sim.scenarios import get_scenario, run_scenario
+    from vinerow.sim.world import World, load_world
+
+    name = params.get("scenario", "default")
+    seed = int(params["seed"])
+    sc = get_scenario(name)
+    groups = split_overrides(params)
+    world = load_world(params["world_file"]) if params.get("world_file") else None
+    if groups["world"]:
+        base = world.spec if world is not None else sc.world(seed)
+        world = World.from_spec(apply_overrides(base, groups["world"], "world"))
+    camera = apply_overrides(sc.camera, groups["camera"], "camera") if groups["camera"] else None
+    kwargs: dict[str, Any] = {"controller": params.get("controller"), "filter_name": params.get("filter"),
+                              "speed_mps": params.get("speed_mps"), "world": world, "camera": camera,
+                              "max_time_s": params.get("max_time_s")}
+    if not groups["loop"] and not groups["pipeline"]:
+        return dict(run_scenario(name, seed, **kwargs).metrics)
+    return _run_configured(name, seed, groups["loop"], groups["pipeline"], **kwargs)
+
+
+def _run_configured(name: str, seed: int, loop: Mapping[str, Any], pipeline: Mapping[str, Any], *,
+                    controller: str | None, filter_name: str | None, speed_mps: float | None, world: Any,
+                    camera: Any, max_time_s: float | None) -> dict[str, Any]:
+    """run_scenario's construction with ``loop.*`` and ``pipeline.*`` overrides (run_scenario has no hook for them).
+
+    Same objects, seeds and order as :func:`vinerow.sim.scenarios.run_scenario`;
+    the overrides replace fields of the PipelineConfig it builds (after the
+    followed distance and the speed) and of the LoopConfig.
+    """
+    from vinerow.pipeline import RowPipeline
+    from vinerow.sim import scenarios
+    from vinerow.sim.loop import LoopConfig, run_closed_loop
+    from vinerow.sim.robot import SimRobot, SimRobotConfig
+    from vinerow.sim.world import World
+    from vinerow.vehicle.arbiter import Arbiter
+
+    sc = scenarios.get_scenario(name)
+    rng = np.random.default_rng(seed)
+    w = world if world is not None else World.from_spec(sc.world(seed))
+    mission = sc.mission or controller == "mission"
+    ctrl = controller if controller not in (None, "mission") else sc.controller
+    filt = filter_name or sc.filter
+    built = scenarios.build_pipeline(ctrl, filt, speed_mps, w, np.random.default_rng([seed, 1]), mission=mission)
+    config = _pipeline_config(built.config, pipeline)
+    row_pipeline = RowPipeline(config, np.random.default_rng([seed, 1]))
+    start = w.start_pose(along_m=sc.start_along_m)
+    cfg = LoopConfig(camera=camera or sc.camera, max_time_s=max_time_s or sc.max_time_s)
+    cfg = apply_overrides(cfg, loop, "loop")
+    robot = SimRobot(SimRobotConfig(geometry=cfg.geometry), start=start, rng=np.random.default_rng([seed, 2]))
+    arbiter = Arbiter.autonomous(geometry=cfg.geometry)
+    result = run_closed_loop(w, row_pipeline, arbiter, robot, rng, cfg, clock=time.perf_counter, mission=mission)
+    result.metrics.update({"scenario": name, "seed": seed, "controller": "mission" if mission else ctrl,
+                           "filter": filt})
+    if mission:
+        scenarios._mission_metrics(result, w, row_pipeline)
+    return dict(result.metrics)
+
+
+def _pipeline_config(config: Any, overrides: Mapping[str, Any]) -> Any:
+    """The overrides applied to a built PipelineConfig; ``pipeline.tracking.*`` reaches the mission's tracking too."""
+    out = apply_overrides(config, overrides, "pipeline")
+    if out.mission is None:
+        return out
+    tracking = out.mission.tracking
+    for name, raw in overrides.items():
+        if name.startswith("pipeline.tracking."):
+            path = name.split(".")[2:]
+            tracking = replace_path(tracking, path, check_override(name, raw), "pipeline.mission.tracking")
+    return replace(out, mission=replace(out.mission, tracking=tracking))
