@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 from typing import Any
@@ -72,7 +73,9 @@ def run(args: argparse.Namespace) -> int:
     if talk and skipped:
         print(f"vinerow sweep: {skipped} of {len(plan.runs)} runs already in {plan.out_dir / 'runs.jsonl'}",
               file=sys.stderr)
-    with connect(args.scheduler, args.workers, args.connect_timeout) as client:
+    # nothing left to run: no cluster is started, the summary is written again
+    cluster = connect(args.scheduler, args.workers, args.connect_timeout) if plan.todo else contextlib.nullcontext()
+    with cluster as client:
         bar = progress_bar(total=len(plan.todo), desc="sweep", unit="run", enabled=talk)
         failed = 0
 

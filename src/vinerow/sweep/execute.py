@@ -120,7 +120,7 @@ def connect(scheduler: str | None = None, workers: int | None = None,
         cluster.close()
 
 
-def execute(plan: SweepPlan, client: Any, runner: Runner = simulate, retries: int | None = None,
+def execute(plan: SweepPlan, client: Any | None, runner: Runner = simulate, retries: int | None = None,
             on_record: RecordCallback | None = None) -> SweepOutcome:
     """Submit the plan's runs (one task each), record each one as it finishes, then write the summary.
 
@@ -130,7 +130,7 @@ def execute(plan: SweepPlan, client: Any, runner: Runner = simulate, retries: in
     and then recorded with its error; a task lost with its worker is rerun by
     the scheduler.  On Ctrl-C the runs in flight are cancelled (they run
     again next time), the summary of what is recorded is written and
-    KeyboardInterrupt propagates.
+    KeyboardInterrupt propagates.  With nothing left to run, ``client`` may be None.
     """
     from distributed import as_completed
 
@@ -142,9 +142,10 @@ def execute(plan: SweepPlan, client: Any, runner: Runner = simulate, retries: in
         futures = {}
         try:
             for run in plan.todo:
+                assert client is not None, "execute: runs to do need a client"
                 fut = client.submit(run_task, runner, run.params, key=f"vinerow-run-{run.id}-{token}", retries=tries)
                 futures[fut.key] = (fut, run)
-            for fut in as_completed([f for f, _ in futures.values()]):  # type: ignore[no-untyped-call]
+            for fut in as_completed([f for f, _ in futures.values()]) if futures else ():  # type: ignore[no-untyped-call]
                 _, run = futures.pop(fut.key)
                 outcome = _outcome(fut)
                 fut.release()
@@ -157,7 +158,7 @@ def execute(plan: SweepPlan, client: Any, runner: Runner = simulate, retries: in
                 if on_record is not None:
                     on_record(record)
         finally:
-            if futures:
+            if futures and client is not None:
                 client.cancel([f for f, _ in futures.values()])
             wall_s = time.perf_counter() - start
             summary = summarize(plan.runs, store.records, wall_s)
