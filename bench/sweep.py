@@ -59,7 +59,8 @@ def one(workers: int, runs: int, max_time_s: float) -> dict[str, Any]:
         work = sum(float(r["wall_s"]) for r in read_records(Path(tmp) / "runs.jsonl"))
     if outcome.ran != runs or outcome.failed:
         raise SystemExit(f"bench/sweep.py: expected {runs} successful runs, got {outcome}")
-    return {"workers": workers, "wall_s": wall, "total_s": total, "work_s": work, "overhead": (wall * workers - work) / work,
+    return {"workers": workers, "wall_s": wall, "total_s": total, "work_s": work,
+            "overhead": (wall * workers - work) / work,
             "warm_up_s": sorted(round(v, 2) for v in warm.values()), "load_before": load_before,
             "load_after": os.getloadavg()[0]}
 
