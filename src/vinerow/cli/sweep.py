@@ -8,7 +8,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from vinerow.cli._common import existing_file, positive_float, positive_int, print_json, progress_bar
+from vinerow.cli._common import (
+    existing_file,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+    print_json,
+    progress_bar,
+)
 
 DESCRIPTION = """\
 Run every combination (mode: grid) or a random draw (mode: random) of scenarios or world files,
@@ -31,9 +38,9 @@ The spec format is in docs/sweep.md.  The spec, every config field and value, th
 --json prints ONE object {"runs", "ran", "skipped", "failed", "wall_s", "summary", "summary_html",
 "runs_file"}.  A progress bar with ETA goes to stderr.
 
-exit status: 0 every run recorded (failed runs are recorded with their error and counted in the
-summary), 1 some runs failed, 2 bad input (spec, --out, unreachable scheduler), 130 interrupted
-(the runs already finished stay in runs.jsonl; the next call goes on from there)."""
+exit status: 0 every run succeeded, 1 some runs failed (each is recorded with its error, the others
+ran; the summary groups the errors), 2 bad input (spec, --out, unreachable scheduler), 130
+interrupted (the runs already finished stay in runs.jsonl; the next call goes on from there)."""
 
 
 def register(subparsers: Any) -> None:
@@ -53,7 +60,7 @@ def register(subparsers: Any) -> None:
                    help="use this running Dask scheduler instead of a local cluster")
     p.add_argument("--connect-timeout", type=positive_float, default=5.0, metavar="S",
                    help="give up on --scheduler after this many seconds (default 5)")
-    p.add_argument("--retries", type=int, default=None, metavar="N",
+    p.add_argument("--retries", type=nonnegative_int, default=None, metavar="N",
                    help="Dask retries of a task that raised an unexpected error (default: the spec's, 2)")
     p.add_argument("--json", action="store_true", help="print one JSON object with the counts and the paths")
     p.set_defaults(func=run)
@@ -65,8 +72,6 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.scheduler is not None:
         raise ConfigError("--workers starts a local cluster; it cannot be combined with --scheduler")
-    if args.retries is not None and args.retries < 0:
-        raise ConfigError(f"--retries must be >= 0, got {args.retries}")
     plan = plan_sweep(args.spec, args.out)  # everything checked before any connection or run
     talk = not args.json or sys.stderr.isatty()
     skipped = len(plan.runs) - len(plan.todo)

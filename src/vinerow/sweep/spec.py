@@ -12,7 +12,7 @@ The format (docs/sweep.md has a complete example)::
       controller: [thesis, tracking]
       speed_mps: 0.4            # a plain value is the same for every run
       camera.dropout: [0.01, 0.1, 0.3]
-      pipeline.tracking.k_lateral: {uniform: [0.5, 2.0]}   # random only: also log_uniform, integers
+      pipeline.tracking.k_e_per_m: {uniform: [0.5, 2.0]}   # random only: also log_uniform, integers
 
 A list is an axis (grid: each value; random: one drawn uniformly); to give a
 list-valued field one fixed value, wrap it: ``world.canopy.thickness_m:
@@ -160,8 +160,12 @@ def parse_spec(obj: Any, base_dir: Path | None = None, source: Path | None = Non
     count = _count(spec)
     if count > MAX_RUNS:
         raise ConfigError(f"the sweep has {count} runs, more than {MAX_RUNS}; narrow the grid")
-    for run in expand(spec):
-        check_run(run.params)
+    checked: set[str] = set()
+    for run in expand(spec):  # the seed changes no config check: each combination once, with its first seed
+        key = run_id({k: v for k, v in run.params.items() if k != "seed"})
+        if key not in checked:
+            checked.add(key)
+            check_run(run.params)
     return spec
 
 
