@@ -103,6 +103,10 @@ BAD: list[tuple[dict[str, Any], type[Exception], str]] = [
     ({"samples": 3, "parameters": {"scenario": "straight"}}, ConfigError, "'samples' is for mode: random"),
     ({"mode": "lhs", "parameters": {"scenario": "straight"}}, ConfigError, "mode must be one of"),
     ({"parameters": {"world_file": "no-such-world.json"}}, InputError, "no such file"),
+    ({"parameters": {"block.rows": 0}}, ConfigError, "block.rows must be"),
+    ({"parameters": {"block.length_m": "long"}}, ConfigError, "block.length_m must be"),
+    ({"parameters": {"block.gaps": [[[1, 2]]]}}, ConfigError, "unknown world family field"),
+    ({"parameters": {"block.soil": "lava"}}, ConfigError, "the world of block.soil"),
 ]
 
 
@@ -146,3 +150,14 @@ def test_unreadable_spec_file(tmp_path: Path, content: bytes, text: str) -> None
         load_spec(path)
     with pytest.raises(InputError, match="cannot read"):
         load_spec(tmp_path / "missing.yaml")
+
+
+def test_a_world_family_generates_the_block_with_the_runs_seed() -> None:
+    from vinerow.sim.world import block_spec
+    from vinerow.sweep.family import base_world_spec
+
+    runs = expand(parse_spec({"seeds": [4], "parameters": {
+        "scenario": "block", "block.rows": [2, 3], "block.curvature_m": 0.5, "world.follow.distance_m": 0.7}}))
+    assert [r.params["block.rows"] for r in runs] == [2, 3]
+    spec = base_world_spec(runs[1].params, 4)
+    assert spec == block_spec(seed=4, rows=3, curvature_m=0.5, name="block")

@@ -191,11 +191,13 @@ def apply_overrides(config: Any, overrides: Mapping[str, Any], root: str) -> Any
 
 
 def split_overrides(params: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
-    """The dotted parameters of a run grouped by root: ``{"camera": {"camera.dropout": 0.3}, ...}``."""
+    """The dotted config fields of a run grouped by root: ``{"camera": {"camera.dropout": 0.3}, ...}``."""
     out: dict[str, dict[str, Any]] = {root: {} for root in ROOTS}
     for name, value in params.items():
         if "." in name:
             root = name.split(".", 1)[0]
+            if root == "block":
+                continue  # a world family (vinerow.sweep.family), not a config field
             if root not in out:
                 field_type(name)  # raises the one-line error naming the roots
             out[root][name] = value

@@ -18,7 +18,8 @@ A list is an axis (grid: each value; random: one drawn uniformly); to give a
 list-valued field one fixed value, wrap it: ``world.canopy.thickness_m:
 [[0.3, 0.6]]``.  Plain parameters: ``scenario``, ``controller``, ``filter``,
 ``speed_mps``, ``max_time_s``, ``world_file`` (a world JSON, relative to the
-spec file); every other parameter is a dotted config field
+spec file); ``block.*`` generate the world (a world family,
+:mod:`vinerow.sweep.family`); every other parameter is a dotted config field
 (:mod:`vinerow.sweep.overrides`).
 
 A run is a dict of parameter values plus ``seed``; its identity
@@ -28,7 +29,6 @@ Python versions, which is what makes a sweep resumable.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import itertools
 import json
@@ -43,6 +43,7 @@ import numpy as np
 from vinerow.checks import check_choice, check_finite, check_integer, check_positive
 from vinerow.errors import ConfigError, InputError
 from vinerow.io.jsonable import to_jsonable
+from vinerow.sweep.family import FAMILY, base_world_spec, check_block_field, has_own_world
 from vinerow.sweep.overrides import apply_overrides, check_override, root_class, split_overrides
 
 MODES = ("grid", "random")
@@ -208,6 +209,8 @@ def _distribution(name: str, value: Mapping[str, Any]) -> Distribution:
 
 def check_value(name: str, value: Any, base_dir: Path | None) -> Any:
     """One value of a parameter, converted to its type; ConfigError if the name or the value is wrong."""
+    if name.startswith(FAMILY + "."):
+        return check_block_field(name, value)
     if "." in name:
         return check_override(name, value)
     if name == "scenario":
@@ -227,7 +230,7 @@ def check_value(name: str, value: Any, base_dir: Path | None) -> Any:
     if name == "world_file":
         return _world_file(value, base_dir)
     raise ConfigError(f"unknown parameter {name!r}; plain parameters: {', '.join(PLAIN)}, or a dotted config "
-                      f"field (camera.*, loop.*, pipeline.*, world.*)")
+                      f"field (camera.*, loop.*, pipeline.*, world.*) or a world family field (block.*)")
 
 
 def _world_file(value: Any, base_dir: Path | None) -> str:
@@ -291,12 +294,12 @@ def expand(spec: SweepSpec) -> list[Run]:
 
 def check_run(params: Mapping[str, Any]) -> None:
     """Apply a run's config overrides to the default configs, so their own range checks run before any run."""
+    if has_own_world(params):
+        _check_world(params)
     for root, overrides in split_overrides(params).items():
-        if not overrides:
+        if not overrides or root == "world":
             continue
-        if root == "world":
-            _check_world(params, overrides)
-        elif root == "pipeline":
+        if root == "pipeline":
             apply_overrides(_base_pipeline(params), overrides, root)
         else:
             apply_overrides(root_class(root)(), overrides, root)
@@ -314,25 +317,16 @@ def _base_pipeline(params: Mapping[str, Any]) -> Any:
     return PipelineConfig(filter=params.get("filter") or sc.filter, controller=controller)
 
 
-@functools.cache
-def _world_file_spec(path: str) -> Any:
-    from vinerow.sim.world import load_world
-
-    return load_world(path).spec
-
-
-def _check_world(params: Mapping[str, Any], overrides: Mapping[str, Any]) -> None:
-    from vinerow.sim.scenarios import SCENARIOS
+def _check_world(params: Mapping[str, Any]) -> None:
+    """Build the run's world spec (file, family or scenario) with its world.* fields and validate it."""
     from vinerow.sim.world import validate_spec
 
-    if "world_file" in params:
-        base = _world_file_spec(params["world_file"])
-    else:
-        base = SCENARIOS[params.get("scenario", "default")].world(int(params.get("seed", 0)))
     try:
-        validate_spec(apply_overrides(base, overrides, "world"))
+        spec = base_world_spec(params, int(params.get("seed", 0)))
+        validate_spec(apply_overrides(spec, split_overrides(params)["world"], "world"))
     except InputError as exc:
-        raise ConfigError(f"world.* fields {', '.join(overrides)}: {exc}") from None
+        fields = ", ".join(k for k in params if k.startswith(("world.", FAMILY + ".")))
+        raise ConfigError(f"the world of {fields}: {exc}") from None
 
 
 def describe(spec: SweepSpec) -> dict[str, Any]:

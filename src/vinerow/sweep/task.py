@@ -21,6 +21,7 @@ import numpy as np
 
 from vinerow.errors import VinerowError
 from vinerow.io.jsonable import to_jsonable
+from vinerow.sweep.family import base_world_spec, has_own_world
 from vinerow.sweep.overrides import apply_overrides, check_override, replace_path, split_overrides
 
 Runner = Callable[[dict[str, Any]], Mapping[str, Any]]
@@ -56,19 +57,19 @@ def simulate(params: dict[str, Any]) -> dict[str, Any]:
 
     Without ``loop.*`` or ``pipeline.*`` fields it is exactly
     :func:`vinerow.sim.scenarios.run_scenario` (with the ``camera.*`` fields
-    applied to the scenario's camera and the ``world.*`` fields to its world).
+    applied to the scenario's camera, and the world from ``world_file`` or the
+    ``block.*`` family with the ``world.*`` fields applied).
     """
     from vinerow.sim.scenarios import get_scenario, run_scenario
-    from vinerow.sim.world import World, load_world
+    from vinerow.sim.world import World
 
     name = params.get("scenario", "default")
     seed = int(params["seed"])
     sc = get_scenario(name)
     groups = split_overrides(params)
-    world = load_world(params["world_file"]) if params.get("world_file") else None
-    if groups["world"]:
-        base = world.spec if world is not None else sc.world(seed)
-        world = World.from_spec(apply_overrides(base, groups["world"], "world"))
+    world = None
+    if has_own_world(params):
+        world = World.from_spec(apply_overrides(base_world_spec(params, seed), groups["world"], "world"))
     camera = apply_overrides(sc.camera, groups["camera"], "camera") if groups["camera"] else None
     kwargs: dict[str, Any] = {"controller": params.get("controller"), "filter_name": params.get("filter"),
                               "speed_mps": params.get("speed_mps"), "world": world, "camera": camera,
