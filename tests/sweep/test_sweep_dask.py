@@ -153,3 +153,23 @@ def test_separate_scheduler_survives_a_killed_worker(dask_pair: DaskPair, tmp_pa
     assert len(lines) == 20
     assert len({r["id"] for r in lines}) == 20
     assert all(r["status"] == "ok" for r in lines)
+
+
+def test_interrupted_sweep_keeps_its_records_and_resumes(local_client: Any, tmp_path: Path) -> None:
+    spec = _spec(tmp_path, "seeds: {count: 8}\nparameters:\n  speed_mps: 0.5\n  max_time_s: 2.0\n")
+    out = tmp_path / "out"
+    seen: list[Mapping[str, Any]] = []
+
+    def ctrl_c_after_two(record: Mapping[str, Any]) -> None:
+        seen.append(record)
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, client=local_client, runner=sweep_stubs.echo, on_record=ctrl_c_after_two)
+    assert len(_lines(out)) == 2
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["done"], summary["pending"]) == (2, 6)
+    rest = run_sweep(spec, out, client=local_client, runner=sweep_stubs.echo)
+    assert (rest.ran, rest.skipped) == (6, 2)
+    assert len({r["id"] for r in _lines(out)}) == len(_lines(out)) == 8
