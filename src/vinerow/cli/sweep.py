@@ -20,12 +20,12 @@ from vinerow.cli._common import (
 DESCRIPTION = """\
 Run every combination (mode: grid) or a random draw (mode: random) of scenarios, world files or
 world families (block.*), seeds, controllers, filters, speeds and config fields (dotted names:
-camera.*, loop.*, pipeline.*, world.*) of SPEC.yaml, one Dask task per run.  Each finished run is one line of DIR/runs.jsonl
-(its parameters, metrics, wall time, or its error); DIR/summary.json and DIR/summary.html give
-per-metric tables (median, 95 % interval, worst case over the seeds) and plots.  Rerunning with
-the same DIR skips the runs already recorded.  By default a local Dask cluster (one process per
-core, 127.0.0.1 only, no dashboard) runs the tasks; --scheduler uses an existing cluster
-(docs/sweep.md: Slurm with dask-jobqueue)."""
+camera.*, loop.*, pipeline.*, world.*) of SPEC.yaml, one Dask task per run.  Each finished run is
+one line of DIR/runs.jsonl (its parameters, metrics, wall time, or its error); DIR/summary.json
+and DIR/summary.html give per-metric tables (median, 95 % interval, worst case over the seeds)
+and plots.  Rerunning with the same DIR skips the runs already recorded.  By default a local Dask
+cluster (one process per core, 127.0.0.1 only, no dashboard) runs the tasks; --scheduler uses an
+existing cluster (docs/sweep.md: Slurm with dask-jobqueue)."""
 
 EPILOG = """\
 examples:

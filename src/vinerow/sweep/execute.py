@@ -23,6 +23,7 @@ import logging
 import os
 import time
 import uuid
+import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,8 +109,13 @@ def connect(scheduler: str | None = None, workers: int | None = None,
             client.close()  # type: ignore[no-untyped-call]
         return
     n = check_integer(workers if workers is not None else (os.cpu_count() or 1), "--workers", minimum=1)
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,  # type: ignore[no-untyped-call]
-                           host="127.0.0.1", silence_logs=logging.ERROR)
+    with warnings.catch_warnings():
+        # without a dashboard the scheduler still serves its health routes, on 127.0.0.1 like everything here;
+        # when port 8787 is taken (another cluster on this machine) it picks a free one and says so: no news
+        warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
+        cluster = LocalCluster(  # type: ignore[no-untyped-call]
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1",
+            silence_logs=logging.ERROR)
     try:
         client = Client(cluster, timeout=timeout_s)  # type: ignore[no-untyped-call]
         try:
