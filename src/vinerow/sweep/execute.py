@@ -83,12 +83,20 @@ def plan_sweep(spec: SweepSpec | str | Path, out_dir: str | Path) -> SweepPlan:
     return SweepPlan(spec, out, runs, tuple(r for r in runs if r.id not in done))
 
 
+def _cores() -> int:
+    """The cores this process may run on (a Slurm or cgroup allocation), not the machine's."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 @contextlib.contextmanager
 def connect(scheduler: str | None = None, workers: int | None = None,
             timeout_s: float = CONNECT_TIMEOUT_S) -> Iterator[Any]:
     """A ``distributed.Client``: to ``scheduler`` (an address), or to a LocalCluster started here and stopped after.
 
-    The LocalCluster has ``workers`` processes (default: the core count) of one
+    The LocalCluster has ``workers`` processes (default: the cores this process may use) of one
     thread each, listens on 127.0.0.1 only and has no dashboard.  An address
     that does not answer within ``timeout_s`` is an InputError (one line).
     """
@@ -108,7 +116,7 @@ def connect(scheduler: str | None = None, workers: int | None = None,
         finally:
             client.close()  # type: ignore[no-untyped-call]
         return
-    n = check_integer(workers if workers is not None else (os.cpu_count() or 1), "--workers", minimum=1)
+    n = check_integer(workers if workers is not None else _cores(), "--workers", minimum=1)
     with warnings.catch_warnings():
         # without a dashboard the scheduler still serves its health routes, on 127.0.0.1 like everything here;
         # when port 8787 is taken (another cluster on this machine) it picks a free one and says so: no news
