@@ -6,7 +6,9 @@ every numeric metric and configuration over its successful seeds:
 mean, Student's t over the seeds; null with fewer than 2 seeds), ``min``,
 ``max`` and ``worst`` with ``worst_seed`` (the largest value, or the smallest
 for metrics where more is better: :data:`HIGHER_IS_BETTER`).  Failed runs
-are counted per configuration and grouped by error text at the top.
+are counted per configuration and grouped by error text at the top.  ``wall_s`` is
+the time of the call that wrote the summary, ``runs_wall_s`` the sum of the
+recorded runs' own wall times.
 """
 
 from __future__ import annotations
@@ -82,6 +84,7 @@ def summarize(runs: Sequence[Run], records: Mapping[str, Mapping[str, Any]], wal
     return dict(to_jsonable({
         "runs": len(runs), "done": len(done), "ok": len(done) - len(failed), "failed": len(failed),
         "pending": len(runs) - len(done), "wall_s": wall_s,
+        "runs_wall_s": sum(float(rec.get("wall_s") or 0.0) for rec in done),
         "failures": _failures(failed), "varying": varying, "metrics": list(metric_names),
         "higher_is_better": sorted(HIGHER_IS_BETTER & set(metric_names)),
         "configurations": configurations,
@@ -138,10 +141,11 @@ def write_summary(summary: Mapping[str, Any], out_dir: Path) -> tuple[Path, Path
     return json_path, html_path
 
 
-def _plot_order(summary: Mapping[str, Any]) -> list[str]:
+def _metric_order(summary: Mapping[str, Any]) -> list[str]:
+    """The metrics with the lateral error and the other PLOT_FIRST ones first."""
     names = list(summary["metrics"])
     first = [m for m in PLOT_FIRST if m in names]
-    return (first + [m for m in names if m not in first])[:PLOT_LIMIT]
+    return first + [m for m in names if m not in first]
 
 
 def _plots(summary: Mapping[str, Any], out: Path) -> dict[str, Path]:
@@ -153,7 +157,7 @@ def _plots(summary: Mapping[str, Any], out: Path) -> dict[str, Path]:
 
     configs = summary["configurations"]
     paths: dict[str, Path] = {}
-    for metric in _plot_order(summary):
+    for metric in _metric_order(summary)[:PLOT_LIMIT]:
         rows = [(c["label"], c["metrics"][metric]) for c in configs if metric in c["metrics"]]
         if not rows:
             continue
@@ -206,14 +210,15 @@ def _html(summary: Mapping[str, Any]) -> str:
              "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}td:first-child{text-align:left}"
              "</style></head><body><h1>vinerow sweep</h1>",
              f"<p>{summary['runs']} runs: {summary['ok']} ok, {summary['failed']} failed, "
-             f"{summary['pending']} not run; wall time {_fmt(summary.get('wall_s'))} s. "
+             f"{summary['pending']} not run; this call took {_fmt(summary.get('wall_s'))} s, the runs' own wall "
+             f"times add up to {_fmt(summary.get('runs_wall_s'))} s. "
              f"Parameters varied: {html.escape(', '.join(summary['varying']) or 'seed only')}.</p>"]
     if summary["failures"]:
         parts.append("<h2>Failures</h2><table><tr><th>error</th><th>runs</th></tr>")
         parts += [f"<tr><td>{html.escape(f['error'])}</td><td>{f['count']}</td></tr>" for f in summary["failures"]]
         parts.append("</table>")
     plots = summary.get("plots", {})
-    for metric in summary["metrics"]:
+    for metric in _metric_order(summary):
         worst = "smallest" if metric in HIGHER_IS_BETTER else "largest"
         parts.append(f"<h2>{html.escape(metric)}</h2><p>worst = {worst} value over the seeds</p>")
         if metric in plots:
