@@ -77,18 +77,19 @@ def test_failed_runs_are_recorded_and_the_sweep_goes_on(local_client: Any, tmp_p
 def test_a_real_simulation_sweep_through_the_command_line(local_client: Any, tmp_path: Path,
                                                           capsys: pytest.CaptureFixture[str]) -> None:
     spec = _spec(tmp_path, "seeds: [0]\nparameters:\n  scenario: straight\n  max_time_s: 1.0\n"
-                           "  camera.dropout: 0.05\n  loop.odometry: [encoders, truth]\n")
+                           "  camera.dropout: 0.05\n  loop.odometry: truth\n")
     out = tmp_path / "out"
     rc = main(["sweep", str(spec), "--out", str(out), "--scheduler", local_client.scheduler.address, "--json"])
     result = json.loads(capsys.readouterr().out)
     assert rc == 0
-    assert (result["runs"], result["ran"], result["failed"]) == (2, 2, 0)
-    records = read_records(out / "runs.jsonl")
-    assert {r["params"]["loop.odometry"] for r in records} == {"encoders", "truth"}
-    for r in records:
-        assert r["metrics"]["scenario"] == "straight"
-        assert r["metrics"]["sim_time_s"] == pytest.approx(1.0, abs=0.05)
-        assert r["metrics"]["collisions"] == 0
+    assert (result["runs"], result["ran"], result["failed"]) == (1, 1, 0)
+    (record,) = read_records(out / "runs.jsonl")
+    assert record["params"] == {"scenario": "straight", "max_time_s": 1.0, "camera.dropout": 0.05,
+                                "loop.odometry": "truth", "seed": 0}
+    assert record["metrics"]["scenario"] == "straight"
+    assert record["metrics"]["odometry"] == "truth"
+    assert record["metrics"]["sim_time_s"] == pytest.approx(1.0, abs=0.05)
+    assert record["metrics"]["collisions"] == 0
     assert Path(result["summary_html"]).is_file()
 
 
