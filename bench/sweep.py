@@ -8,7 +8,9 @@ worker count a fresh LocalCluster (one thread per worker process, 127.0.0.1,
 no dashboard) is started and every worker runs a 1 s warm-up simulation
 first (numba loads or compiles its kernels), so the timed part is the sweep
 alone.  Printed per worker count: ``runs_s`` (submit to the last run
-recorded in runs.jsonl), the sum of the runs' own wall times (the work), the
+recorded in runs.jsonl), the sum of the runs' own wall times (the work) and
+of their CPU times (what the work needs of a core: when it is well below the
+work, the runs waited for busy cores), the
 scheduling overhead (runs_s x workers - work, as a fraction of the work), the
 ratio of runs_s to the 1-worker runs_s (the target for 2 workers: at most
 0.55), and ``total_s`` with its ratio (runs_s plus writing the summary and
@@ -56,10 +58,12 @@ def one(workers: int, runs: int, max_time_s: float) -> dict[str, Any]:
         outcome = execute(plan, client, on_record=lambda _record: last.append(time.perf_counter()))
         total = time.perf_counter() - start
         wall = last[-1] - start
-        work = sum(float(r["wall_s"]) for r in read_records(Path(tmp) / "runs.jsonl"))
+        records = read_records(Path(tmp) / "runs.jsonl")
+        work = sum(float(r["wall_s"]) for r in records)
+        cpu = sum(float(r["cpu_s"]) for r in records)
     if outcome.ran != runs or outcome.failed:
         raise SystemExit(f"bench/sweep.py: expected {runs} successful runs, got {outcome}")
-    return {"workers": workers, "wall_s": wall, "total_s": total, "work_s": work,
+    return {"workers": workers, "wall_s": wall, "total_s": total, "work_s": work, "cpu_s": cpu,
             "overhead": (wall * workers - work) / work,
             "warm_up_s": sorted(round(v, 2) for v in warm.values()), "load_before": load_before,
             "load_after": os.getloadavg()[0]}
@@ -85,9 +89,9 @@ def main() -> None:
         return
     print(f"CPU: {result['cpu']} ({result['cores']} cores); {args.runs} runs of straight, {args.max_time:g} s "
           f"simulated each")
-    print("workers  runs_s  work_s  overhead  ratio  total_s  ratio  load(before/after)")
+    print("workers  runs_s  work_s   cpu_s  overhead  ratio  total_s  ratio  load(before/after)")
     for r in rows:
-        print(f"{r['workers']:7d} {r['wall_s']:7.1f} {r['work_s']:7.1f} {100 * r['overhead']:8.1f}% "
+        print(f"{r['workers']:7d} {r['wall_s']:7.1f} {r['work_s']:7.1f} {r['cpu_s']:7.1f} {100 * r['overhead']:8.1f}% "
               f"{r['ratio']:6.3f} {r['total_s']:8.1f} {r['total_ratio']:6.3f}  "
               f"{r['load_before']:.1f}/{r['load_after']:.1f}")
 

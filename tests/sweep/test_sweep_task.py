@@ -59,6 +59,7 @@ def test_run_task_records_a_vinerow_error_and_lets_others_through_for_retries() 
     assert record["status"] == "failed"
     assert record["error"] == "SimulationError: diverged badly"
     assert record["wall_s"] >= 0
+    assert record["cpu_s"] >= 0
     assert record["metrics"] is None
     with pytest.raises(RuntimeError, match="bug"):
         run_task(_raises_other, {"seed": 0})

@@ -3,7 +3,8 @@
 A record::
 
     {"id": "3f2a...", "params": {"scenario": "straight", "seed": 0, ...}, "status": "ok" | "failed",
-     "metrics": {...} | null, "wall_s": 2.31 | null, "error": null | "Type: message", "finished": "2026-...Z"}
+     "metrics": {...} | null, "wall_s": 2.31 | null, "cpu_s": 2.2 | null, "error": null | "Type: message",
+     "finished": "2026-...Z"}
 
 Reading tolerates a last line cut short (the client killed while writing it):
 it is ignored, and :class:`RunStore` cuts it off before appending, so the next
@@ -106,7 +107,8 @@ class RunStore:
             return None
         assert self._fh is not None, "RunStore.append outside 'with'"
         record = {"id": run_id, "params": dict(params), "status": outcome["status"],
-                  "metrics": outcome.get("metrics"), "wall_s": outcome.get("wall_s"), "error": outcome.get("error"),
+                  "metrics": outcome.get("metrics"), "wall_s": outcome.get("wall_s"), "cpu_s": outcome.get("cpu_s"),
+                  "error": outcome.get("error"),
                   "finished": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")}
         record = dict(to_jsonable(record))
         self._fh.write(json.dumps(record, allow_nan=False, separators=(",", ":")) + "\n")

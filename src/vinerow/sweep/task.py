@@ -34,15 +34,19 @@ def error_text(exc: BaseException) -> str:
 
 
 def run_task(runner: Runner, params: dict[str, Any]) -> dict[str, Any]:
-    """Run one set of parameters; the record's ``status``, ``metrics``, ``wall_s`` and ``error``."""
-    start = time.perf_counter()
+    """Run one set of parameters; the record's ``status``, ``metrics``, ``wall_s``, ``cpu_s`` and ``error``.
+
+    ``cpu_s`` is the worker process's CPU time over the run: beside ``wall_s``
+    it shows how much of the wall time the run waited for a busy core.
+    """
+    start, cpu = time.perf_counter(), time.process_time()
     try:
         metrics = runner(dict(params))
     except VinerowError as exc:
         return {"status": "failed", "metrics": None, "wall_s": time.perf_counter() - start,
-                "error": error_text(exc)}
+                "cpu_s": time.process_time() - cpu, "error": error_text(exc)}
     return {"status": "ok", "metrics": to_jsonable(dict(metrics)), "wall_s": time.perf_counter() - start,
-            "error": None}
+            "cpu_s": time.process_time() - cpu, "error": None}
 
 
 def warm_up() -> float:
