@@ -192,10 +192,13 @@ def _outcome(fut: Any) -> dict[str, Any] | None:
 
 def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path, client: Any = None, scheduler: str | None = None,
               workers: int | None = None, runner: Runner = simulate, on_record: RecordCallback | None = None,
-              timeout_s: float = CONNECT_TIMEOUT_S) -> SweepOutcome:
-    """Plan, connect (unless ``client`` is given) and execute a sweep; see the module docstring."""
+              timeout_s: float = CONNECT_TIMEOUT_S, retries: int | None = None) -> SweepOutcome:
+    """Plan, connect (unless ``client`` is given or nothing is left to run) and execute a sweep.
+
+    See the module docstring; ``retries`` overrides the spec's.
+    """
     plan = plan_sweep(spec, out_dir)
-    if client is not None:
-        return execute(plan, client, runner, on_record=on_record)
+    if client is not None or not plan.todo:
+        return execute(plan, client, runner, retries=retries, on_record=on_record)
     with connect(scheduler, workers, timeout_s) as own:
-        return execute(plan, own, runner, on_record=on_record)
+        return execute(plan, own, runner, retries=retries, on_record=on_record)
