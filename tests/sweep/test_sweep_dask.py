@@ -139,15 +139,15 @@ def test_separate_scheduler_survives_a_killed_worker(dask_pair: DaskPair, tmp_pa
     out = tmp_path / "out"
     with Client(dask_pair.address, timeout=30) as client:
         client.wait_for_workers(2, timeout=120)
-        victim = dask_pair.workers[0]
-        seen: list[Mapping[str, Any]] = []
+    victim = dask_pair.workers[0]
+    seen: list[Mapping[str, Any]] = []
 
-        def kill_after_two(record: Mapping[str, Any]) -> None:
-            seen.append(record)
-            if len(seen) == 2:
-                os.killpg(victim.pid, signal.SIGKILL)  # the nanny and its worker process, mid-sweep
+    def kill_after_two(record: Mapping[str, Any]) -> None:
+        seen.append(record)
+        if len(seen) == 2:
+            os.killpg(victim.pid, signal.SIGKILL)  # the nanny and its worker process, mid-sweep
 
-        outcome = run_sweep(spec, out, client=client, runner=sweep_stubs.echo, on_record=kill_after_two)
+    outcome = run_sweep(spec, out, scheduler=dask_pair.address, runner=sweep_stubs.echo, on_record=kill_after_two)
     assert victim.poll() is not None
     assert (outcome.runs, outcome.ran, outcome.failed) == (20, 20, 0)
     lines = _lines(out)
