@@ -107,6 +107,11 @@ BAD: list[tuple[dict[str, Any], type[Exception], str]] = [
     ({"parameters": {"block.length_m": "long"}}, ConfigError, "block.length_m must be"),
     ({"parameters": {"block.gaps": [[[1, 2]]]}}, ConfigError, "unknown world family field"),
     ({"parameters": {"block.soil": "lava"}}, ConfigError, "the world of block.soil"),
+    ({"parameters": {"controller+filter": [["thesis"]]}}, ConfigError, "a list of 2 values"),
+    ({"parameters": {"controller+filter": "thesis"}}, ConfigError, "a tied axis is a non-empty list"),
+    ({"parameters": {"controller+filter": [["thesis", "kalman"]]}}, ConfigError, "filter must be one of"),
+    ({"parameters": {"controller+controller": [["thesis", "thesis"]]}}, ConfigError, "different parameters"),
+    ({"parameters": {"controller+filter": [["thesis", "cv"]], "filter": "cv"}}, ConfigError, "given twice"),
 ]
 
 
@@ -161,3 +166,15 @@ def test_a_world_family_generates_the_block_with_the_runs_seed() -> None:
     assert [r.params["block.rows"] for r in runs] == [2, 3]
     spec = base_world_spec(runs[1].params, 4)
     assert spec == block_spec(seed=4, rows=3, curvature_m=0.5, name="block")
+
+
+def test_a_tied_axis_sets_its_parameters_together() -> None:
+    obj = {"seeds": [0, 1], "parameters": {"scenario": ["straight", "curved"],
+                                           "controller+filter": [["thesis", "thesis"], ["tracking", "cv"]]}}
+    runs = expand(parse_spec(obj))
+    pairs = {(r.params["controller"], r.params["filter"]) for r in runs}
+    assert pairs == {("thesis", "thesis"), ("tracking", "cv")}
+    assert len(runs) == 2 * 2 * 2
+    assert all("controller+filter" not in r.params for r in runs)
+    drawn = expand(parse_spec({**obj, "mode": "random", "samples": 6}))
+    assert {(r.params["controller"], r.params["filter"]) for r in drawn} <= pairs

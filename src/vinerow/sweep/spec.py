@@ -14,7 +14,9 @@ The format (docs/sweep.md has a complete example)::
       camera.dropout: [0.01, 0.1, 0.3]
       pipeline.tracking.k_e_per_m: {uniform: [0.5, 2.0]}   # random only: also log_uniform, integers
 
-A list is an axis (grid: each value; random: one drawn uniformly); to give a
+A list is an axis (grid: each value; random: one drawn uniformly).  A tied
+axis sets several parameters together: ``controller+filter: [[thesis, thesis],
+[tracking, cv]]`` is two runs per combination, not four.  To give a
 list-valued field one fixed value, wrap it: ``world.canopy.thickness_m:
 [[0.3, 0.6]]``.  Plain parameters: ``scenario``, ``controller``, ``filter``,
 ``speed_mps``, ``max_time_s``, ``world_file`` (a world JSON, relative to the
@@ -33,7 +35,7 @@ import hashlib
 import itertools
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -147,6 +149,10 @@ def parse_spec(obj: Any, base_dir: Path | None = None, source: Path | None = Non
     if "seed" in params_in:
         raise ConfigError("give the seeds in the top-level 'seeds' list, not as a parameter")
     parameters = {str(k): _parameter(str(k), v, mode, base_dir) for k, v in params_in.items()}
+    named = [n for k in parameters for n in k.split("+")]
+    twice = sorted({n for n in named if named.count(n) > 1})
+    if twice:
+        raise ConfigError(f"parameter(s) {', '.join(map(repr, twice))} given twice (alone and in a tied axis)")
     spec = SweepSpec(
         parameters=parameters,
         seeds=_seeds(obj.get("seeds", [0])),
@@ -170,8 +176,26 @@ def parse_spec(obj: Any, base_dir: Path | None = None, source: Path | None = Non
     return spec
 
 
+def _tied(name: str, value: Any, base_dir: Path | None) -> list[dict[str, Any]]:
+    """A tied axis ``controller+filter: [[thesis, thesis], [tracking, cv]]``: one dict of values per entry."""
+    names = name.split("+")
+    if len(set(names)) != len(names) or not all(names):
+        raise ConfigError(f"parameter {name!r}: a tied axis names different parameters, NAME+NAME")
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"parameter {name!r}: a tied axis is a non-empty list of [{', '.join(names)}] lists")
+    out = []
+    for entry in value:
+        if not isinstance(entry, list) or len(entry) != len(names):
+            raise ConfigError(f"parameter {name!r}: each entry must be a list of {len(names)} values "
+                              f"[{', '.join(names)}], got {entry!r}")
+        out.append({n: check_value(n, v, base_dir) for n, v in zip(names, entry, strict=True)})
+    return out
+
+
 def _parameter(name: str, value: Any, mode: str, base_dir: Path | None) -> Any:
     """A parameter's axis (list), fixed value or distribution, every value checked."""
+    if "+" in name:
+        return _tied(name, value, base_dir)
     if isinstance(value, Mapping):
         if mode != "random":
             raise ConfigError(f"parameter {name!r}: a distribution ({', '.join(DISTRIBUTIONS)}) needs mode: random")
@@ -262,19 +286,29 @@ def _combinations(spec: SweepSpec) -> list[dict[str, Any]]:
     if spec.mode == "grid":
         axes = _axes(spec)
         names = [k for k, _ in axes]
-        return [{**fixed, **dict(zip(names, combo, strict=True))}
-                for combo in itertools.product(*(v for _, v in axes))]
+        return [_merge(fixed, zip(names, combo, strict=True)) for combo in itertools.product(*(v for _, v in axes))]
     rng = np.random.default_rng(spec.draw_seed)
     out = []
     for _ in range(spec.samples):
-        draw = dict(fixed)
+        chosen: list[tuple[str, Any]] = []
         for name in sorted(spec.parameters):  # sorted: the draws do not depend on the YAML's key order
             value = spec.parameters[name]
             if isinstance(value, Distribution):
-                draw[name] = value.draw(rng)
+                chosen.append((name, value.draw(rng)))
             elif isinstance(value, list):
-                draw[name] = value[int(rng.integers(len(value)))]
-        out.append(draw)
+                chosen.append((name, value[int(rng.integers(len(value)))]))
+        out.append(_merge(fixed, chosen))
+    return out
+
+
+def _merge(fixed: Mapping[str, Any], chosen: Iterable[tuple[str, Any]]) -> dict[str, Any]:
+    """The fixed values plus one value of each axis (a tied axis gives several names at once)."""
+    out = dict(fixed)
+    for name, value in chosen:
+        if "+" in name:
+            out.update(value)
+        else:
+            out[name] = value
     return out
 
 
@@ -335,11 +369,3 @@ def describe(spec: SweepSpec) -> dict[str, Any]:
     return dict(to_jsonable({"mode": spec.mode, "seeds": list(spec.seeds), "samples": spec.samples,
                         "draw_seed": spec.draw_seed, "retries": spec.retries, "parameters": params,
                         "runs": _count(spec)}))
-
-
-def param_names(runs: Sequence[Run]) -> list[str]:
-    """The parameter names of a set of runs, in first-seen order (the summary's columns)."""
-    names: dict[str, None] = {}
-    for r in runs:
-        names.update(dict.fromkeys(r.params))
-    return list(names)
