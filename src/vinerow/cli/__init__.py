@@ -32,7 +32,7 @@ from vinerow.errors import VinerowError
 __all__ = ["COMMANDS", "EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_OK", "build_parser", "entry_point", "main"]
 
 # Subcommand modules in the order --help lists them.
-COMMANDS = ("sim", "plane", "replay", "odom", "terra", "compare", "teleop", "ros")
+COMMANDS = ("sim", "plane", "replay", "odom", "terra", "compare", "sweep", "teleop", "ros")
 # The line `vinerow --help` shows for each, without importing its module (each module registers the same line:
 # tests/cli/test_cli_docs.py checks).
 SUMMARIES = {
@@ -42,6 +42,7 @@ SUMMARIES = {
     "odom": "wheel odometry from an encoder CSV log",
     "terra": "wheel-soil model: sinkage, drawbar pull and torque of a rigid wheel",
     "compare": "compare controllers and filters on a suite of simulated scenarios",
+    "sweep": "run a grid or random draw of simulations on Dask (local or a cluster), resumable",
     "teleop": "drive the simulated robot with a gamepad",
     "ros": "run the ROS 1 nodes (plane, motion, joy, gamepad, odom, sim, up, urdf)",
 }
