@@ -12,11 +12,7 @@ import time
 
 import numpy as np
 
-from vinerow.records import DriveCommand, SteeringMode
-from vinerow.sim.camera import CameraConfig
-from vinerow.sim.robot import SimRobot, SimRobotConfig
-from vinerow.sim.scenarios.soil import soft_block_spec
-from vinerow.sim.soil_study import (
+from soil_study import (
     DEFAULT_CASES,
     format_rows,
     patchy_soil,
@@ -26,6 +22,10 @@ from vinerow.sim.soil_study import (
     summarize_table,
     torque_distribution_run,
 )
+from vinerow.records import DriveCommand, SteeringMode
+from vinerow.sim.camera import CameraConfig
+from vinerow.sim.robot import SimRobot, SimRobotConfig
+from vinerow.sim.scenarios.soil import soft_block_spec
 from vinerow.sim.world import block_spec
 from vinerow.terramechanics.soils import get_soil
 from vinerow.terramechanics.wheel import equilibrium_slip

@@ -6,7 +6,6 @@ import csv
 import math
 from collections.abc import Iterator
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -23,6 +22,7 @@ from vinerow.io.replay import (
     replay_bag,
     write_outputs,
 )
+from vinerow.pipeline import FrameResult
 from vinerow.records import Decision, Plane, VelocityCommand
 
 SLOPE, D0 = 0.1, 0.6
@@ -51,11 +51,11 @@ class FakePipeline:
     def __init__(self) -> None:
         self.calls: list[tuple[tuple[int, ...], float]] = []
 
-    def process_cloud(self, points: np.ndarray, stamp_s: float) -> SimpleNamespace:
+    def process_cloud(self, points: np.ndarray, stamp_s: float) -> FrameResult:
         self.calls.append((points.shape, stamp_s))
         plane = Plane(np.array([0.0, 0.0, -1.0]), 0.6, 100, 120, 0.001)
-        return SimpleNamespace(plane=plane, wall=None, estimate=None, command=VelocityCommand(0.2),
-                               decision=Decision.GO_STRAIGHT, reason="", error="")
+        return FrameResult(stamp_s, plane, None, None, VelocityCommand(0.2), Decision.GO_STRAIGHT, "",
+                           "no wall measurement")
 
 
 def test_replay_feeds_every_readable_frame_in_bag_order(tmp_path: Path) -> None:
@@ -72,6 +72,18 @@ def test_replay_feeds_every_readable_frame_in_bag_order(tmp_path: Path) -> None:
     assert s["per_frame"][0] == {"stamp": pytest.approx(fr[0][0]), "normal": [0.0, 0.0, -1.0], "offset": 0.6,
                                  "inliers": 100}
     assert s["fps"] > 0
+
+
+def test_a_frame_without_wall_or_estimate_has_nan_values_and_its_error_as_reason(tmp_path: Path) -> None:
+    result = replay_bag(write_cloud_bag(tmp_path / "r.bag", frames(1)), pipeline=FakePipeline())
+    f = result.frames[0]
+    assert math.isnan(f.distance_raw_m)
+    assert math.isnan(f.nx)
+    assert math.isnan(f.distance_filtered_m)
+    assert not f.measured
+    assert f.point_base is None
+    assert (f.decision, f.vx_mps, f.wz_radps) == ("goStraight", 0.2, 0.0)
+    assert f.reason == "no wall measurement"
 
 
 @pytest.mark.parametrize("name", ["run.bag", "run_db3", "run.mcap"])

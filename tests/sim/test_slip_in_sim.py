@@ -8,12 +8,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from soil_study import SpeedProfile, patchy_soil, slip_estimation_run, soil_param_run
 from vinerow.config import RobotGeometry
 from vinerow.errors import ConfigError
 from vinerow.estimation.slip import slip_ratio, wheel_positions_m
 from vinerow.records import DriveCommand, SteeringMode
 from vinerow.sim.robot import RobotState, SimRobot, SimRobotConfig
-from vinerow.sim.soil_study import SpeedProfile, patchy_soil, slip_estimation_run, soil_param_run
 from vinerow.terramechanics.soils import get_soil
 from vinerow.terramechanics.wheel import equilibrium_slip
 

@@ -4,12 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from vinerow.errors import ConfigError
-from vinerow.sim.camera import CameraConfig
-from vinerow.sim.loop import soil_lookup
-from vinerow.sim.scenarios import SCENARIOS, get_scenario
-from vinerow.sim.scenarios.soil import soft_block_spec
-from vinerow.sim.soil_study import (
+from soil_study import (
     THESIS,
     SoilCase,
     TorqueDrive,
@@ -18,6 +13,11 @@ from vinerow.sim.soil_study import (
     summarize_table,
     torque_distribution_run,
 )
+from vinerow.errors import ConfigError
+from vinerow.sim.camera import CameraConfig
+from vinerow.sim.loop import soil_lookup
+from vinerow.sim.scenarios import SCENARIOS, get_scenario
+from vinerow.sim.scenarios.soil import soft_block_spec
 from vinerow.sim.world import World, block_spec
 from vinerow.terramechanics.soils import get_soil
 

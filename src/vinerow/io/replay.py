@@ -27,14 +27,18 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vinerow.config import BASE_FRAME, CAMERA_FRAME
 from vinerow.errors import BagError, InputError
 from vinerow.io.bags import BagReport, CloudFrame, open_clouds
 from vinerow.records import Plane
+
+if TYPE_CHECKING:
+    from vinerow.pipeline import FrameResult
 
 # ROS 2 (.msg) definitions of the replay topics, embedded in the MCAP file.
 # vinerow/msg/Wall is the thesis's motion_controller/wall (B.3 lines 97-103), as src/vinerow/ros/msg/Wall.msg.
@@ -62,7 +66,7 @@ TOPIC_POINT = "/vinerow/wall_point"  # geometry_msgs/msg/PointStamped: plane poi
 class FramePipeline(Protocol):
     """What replay needs of :class:`vinerow.pipeline.RowPipeline`."""
 
-    def process_cloud(self, points: Any, stamp_s: float) -> Any: ...
+    def process_cloud(self, points: NDArray[np.floating], stamp_s: float) -> FrameResult: ...
 
 
 @dataclass(frozen=True)
@@ -142,42 +146,35 @@ def _count(items: Iterator[str] | Any) -> dict[str, int]:
     return out
 
 
-def _f(value: Any, name: str) -> float:
-    v = getattr(value, name, None) if value is not None else None
-    return float(v) if v is not None else math.nan
+def frame_from_result(index: int, stamp_s: float, result: FrameResult, process_s: float) -> ReplayFrame:
+    """A :class:`ReplayFrame` from a pipeline :class:`~vinerow.pipeline.FrameResult`.
 
-
-def frame_from_result(index: int, stamp_s: float, result: Any, process_s: float) -> ReplayFrame:
-    """A :class:`ReplayFrame` from a pipeline ``FrameResult`` (duck-typed)."""
-    plane = getattr(result, "plane", None)
-    wall = getattr(result, "wall", None)
-    est = getattr(result, "estimate", None)
-    cmd = getattr(result, "command", None)
-    decision = getattr(result, "decision", None)
-    reason = getattr(result, "reason", "") or ""
-    error = getattr(result, "error", None)
-    if error and not reason:
-        reason = str(error)
-    point = None if wall is None else tuple(float(v) for v in wall.point_base)
+    Without a wall the raw values are NaN, without an estimate the filtered ones; the reason is the
+    frame's, else its error (why it gave no measurement).
+    """
+    wall, est, cmd = result.wall, result.estimate, result.command
+    nan = math.nan
+    point = None if wall is None else (float(wall.point_base[0]), float(wall.point_base[1]),
+                                       float(wall.point_base[2]))
     return ReplayFrame(
         index=index,
         stamp_s=float(stamp_s),
-        plane=plane,
-        distance_raw_m=_f(wall, "distance_m"),
-        thesis_distance_raw_m=_f(wall, "thesis_distance_m"),
-        heading_raw_deg=_f(wall, "heading_deg"),
-        nx=_f(wall, "nx"),
-        distance_filtered_m=_f(est, "distance_m"),
-        heading_filtered_deg=_f(est, "heading_deg"),
-        distance_rate_mps=_f(est, "distance_rate_mps"),
-        heading_rate_degps=_f(est, "heading_rate_degps"),
-        measured=bool(getattr(est, "measured", False)) and wall is not None,
-        decision="" if decision is None else str(getattr(decision, "value", decision)),
-        vx_mps=_f(cmd, "vx_mps") if cmd is not None else 0.0,
-        vy_mps=_f(cmd, "vy_mps") if cmd is not None else 0.0,
-        wz_radps=_f(cmd, "wz_radps") if cmd is not None else 0.0,
-        point_base=point,  # type: ignore[arg-type]
-        reason=str(reason),
+        plane=result.plane,
+        distance_raw_m=float(wall.distance_m) if wall is not None else nan,
+        thesis_distance_raw_m=float(wall.thesis_distance_m) if wall is not None else nan,
+        heading_raw_deg=float(wall.heading_deg) if wall is not None else nan,
+        nx=float(wall.nx) if wall is not None else nan,
+        distance_filtered_m=float(est.distance_m) if est is not None else nan,
+        heading_filtered_deg=float(est.heading_deg) if est is not None else nan,
+        distance_rate_mps=float(est.distance_rate_mps) if est is not None else nan,
+        heading_rate_degps=float(est.heading_rate_degps) if est is not None else nan,
+        measured=est is not None and bool(est.measured) and wall is not None,
+        decision=result.decision.value,
+        vx_mps=float(cmd.vx_mps),
+        vy_mps=float(cmd.vy_mps),
+        wz_radps=float(cmd.wz_radps),
+        point_base=point,
+        reason=result.reason or result.error,
         process_s=float(process_s),
     )
 
@@ -237,7 +234,7 @@ def make_pipeline(plane_config: Any = None, seed: int = 0, **pipeline_kw: Any) -
     kw = dict(pipeline_kw)
     if plane_config is not None:
         kw["plane"] = plane_config
-    return RowPipeline(PipelineConfig(**kw), np.random.default_rng(seed))  # type: ignore[no-any-return]
+    return RowPipeline(PipelineConfig(**kw), np.random.default_rng(seed))
 
 
 def replay_bag(

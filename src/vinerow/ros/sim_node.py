@@ -30,7 +30,7 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -38,8 +38,12 @@ from vinerow.config import BASE_FRAME, CAMERA_FRAME
 from vinerow.records import DriveCommand, SteeringMode
 from vinerow.ros._node import Throttle, init_node, param
 from vinerow.ros.messages import cloud_from_points, joy_msg, odometry_msg
+from vinerow.sim.schedule import MultiRateSchedule
 from vinerow.vehicle.arbiter import ArbiterConfig
 from vinerow.vehicle.kinematics import steer_limit_rad
+
+if TYPE_CHECKING:
+    from vinerow.sim.contact import SoilAt
 
 TOPIC_CLOUD = "/LatCam/depth/color/points"
 TOPIC_SCAN = "/m2wr/laser/scan"
@@ -49,6 +53,7 @@ TOPIC_TRUTH = "/sim/ground_truth"
 TOPIC_CMD = "/robo_explorer/cmd_vel"
 TOPIC_IO = "/robo_explorer/io_status"
 
+JOY_RATE_HZ = 20.0  # the scripted pad's message rate
 REST_AXES = (0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0)  # sticks centred, triggers released (+1), D-pad centred
 
 
@@ -144,11 +149,9 @@ class SimBridge:
     def run(self) -> None:
         rospy = self.rospy
         dt = 1.0 / self.physics_hz
-        cam_hz = self.camera.config.rate_hz
-        scan_hz = self.lidar.config.rate_hz if self.lidar is not None else 0.0
         rate = rospy.Rate(self.physics_hz)
+        schedule = MultiRateSchedule(self.physics_hz, self.rates_hz())
         n = 0
-        due = {"cam": 0, "scan": 0, "enc": 0, "joy": 0}
         joy_t0: float | None = None
         soil_at = self.soil_lookup()
         while not rospy.is_shutdown():
@@ -159,22 +162,19 @@ class SimBridge:
             state = self.robot.step(drive, dt, soil_at=soil_at)
             stamp = rospy.Time.now()
             pose = state.pose
-            if n * cam_hz >= due["cam"] * self.physics_hz - 1e-9:
-                due["cam"] += 1
+            due = schedule.due(n)
+            if "camera" in due:
                 self.camera.render(self.world, pose, self.rng, full=True, out=self.cloud)
                 self.cloud_pub.publish(cloud_from_points(self.cloud, stamp, CAMERA_FRAME))
-            if self.lidar is not None and n * scan_hz >= due["scan"] * self.physics_hz - 1e-9:
-                due["scan"] += 1
+            if "scan" in due and self.lidar is not None:
                 self.publish_scan(stamp, self.lidar.scan(self.world, pose, self.rng))
-            if n * self.enc_hz >= due["enc"] * self.physics_hz - 1e-9:
-                due["enc"] += 1
+            if "encoders" in due:
                 self.enc_count += 1
                 rl, rr, fr, fl = state.encoder_ticks
                 self.enc_pub.publish(self.String(data=f"{t:.6f}, {rl}, {rr}, {fr}, {fl}, {self.enc_count}"))
                 self.truth_pub.publish(odometry_msg(stamp, pose.x_m, pose.y_m, pose.yaw_rad, state.vx_mps,
                                                     state.vy_mps, state.wz_radps, "world", BASE_FRAME))
-            if self.joy_pub is not None and n * 20.0 >= due["joy"] * self.physics_hz - 1e-9:
-                due["joy"] += 1
+            if "joy" in due and self.joy_pub is not None:
                 if joy_t0 is None and self.joy_pub.get_num_connections() > 0:
                     joy_t0 = t  # the script starts once the control joy node listens
                 axes, buttons = scripted_joy(t - joy_t0) if joy_t0 is not None else (REST_AXES, (0,) * 15)
@@ -182,10 +182,20 @@ class SimBridge:
             n += 1
             rate.sleep()
 
-    def soil_lookup(self) -> Any:
-        from vinerow.sim.loop import _soil_lookup
+    def rates_hz(self) -> dict[str, float]:
+        """The rates of what the bridge publishes: camera, laser (if on), encoders and ground truth, joy (if on)."""
+        rates = {"camera": self.camera.config.rate_hz}
+        if self.lidar is not None:
+            rates["scan"] = self.lidar.config.rate_hz
+        rates["encoders"] = self.enc_hz
+        if self.joy_pub is not None:
+            rates["joy"] = JOY_RATE_HZ
+        return rates
 
-        return _soil_lookup(self.world)
+    def soil_lookup(self) -> SoilAt | None:
+        from vinerow.sim.loop import soil_lookup
+
+        return soil_lookup(self.world)
 
     def publish_scan(self, stamp: Any, ranges: Any) -> None:
         assert self.lidar is not None

@@ -1,10 +1,15 @@
-"""The closed loop: simulated camera -> RowPipeline -> Arbiter -> SimRobot -> world, in simulated time.
+"""The closed loop: simulated camera -> pipeline -> arbiter -> robot -> world, in simulated time.
 
 Nothing sleeps and nothing reads the clock (except ``wall_time_s``, measured
 by the caller's ``clock``); the same world, config and seed give the same
 run.  Time advances in physics ticks (``physics_hz``); camera frames come at
 ``camera.rate_hz`` and the arbiter ticks at its ``rate_hz``, each on the
-first physics tick at or after its due time (integer arithmetic, no drift).
+first physics tick at or after its due time
+(:class:`~vinerow.sim.schedule.MultiRateSchedule`: integer arithmetic, no drift).
+The pipeline, arbiter and robot are anything with the methods of the
+:class:`FramePipeline`, :class:`DriveArbiter` and :class:`SimulatedRobot`
+protocols (:class:`~vinerow.pipeline.RowPipeline`,
+:class:`~vinerow.vehicle.arbiter.Arbiter`, :class:`~vinerow.sim.robot.SimRobot`).
 
 Per camera frame the loop records ground truth (pose, lateral and heading
 error against the followed face) beside what the pipeline measured and
@@ -12,7 +17,8 @@ filtered, its decision and reason.  A run ends when the robot has passed the
 end of the followed face (``row_end``), when it collides with a post, trunk
 or the canopy (``collision``: reported, the robot is never moved through),
 when it has been stopped by its controller for ``stopped_timeout_s``
-(``stopped``), or at ``max_time_s`` (``timeout``).
+(``stopped``), when the mission's phase is ``done`` (``mission_done``), or at
+``max_time_s`` (``timeout``).
 """
 
 from __future__ import annotations
@@ -21,14 +27,15 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vinerow.config import CameraMount, RobotGeometry
 from vinerow.errors import SimulationError
-from vinerow.estimation.odometry import OdometryConfig, WheelOdometry
-from vinerow.records import DriveCommand, FloatArray, Pose2D, VelocityCommand
+from vinerow.estimation.odometry import EncoderReading, OdometryConfig, WheelOdometry
+from vinerow.records import DriveCommand, FloatArray, Pose2D, SteeringMode, VelocityCommand
 from vinerow.sim.camera import CameraConfig, CropHint, DepthCamera
 from vinerow.sim.metrics import (
     count_changes,
@@ -38,7 +45,15 @@ from vinerow.sim.metrics import (
     summarize_errors,
     time_per_label,
 )
+from vinerow.sim.schedule import MultiRateSchedule
 from vinerow.sim.world import World
+
+if TYPE_CHECKING:
+    from vinerow.pipeline import FrameResult
+    from vinerow.sim.contact import SoilAt
+    from vinerow.sim.robot import RobotState
+    from vinerow.terramechanics.soils import Soil
+    from vinerow.vehicle.arbiter import ArbiterOutput
 
 # progress(done, total): metres along the followed face for a single row side (or the simulated
 # time over max_time_s if that is further), simulated seconds over max_time_s for a mission
@@ -138,36 +153,54 @@ def footprint_points(pose: Pose2D, length_m: float, width_m: float, per_side: in
                             pose.y_m + sn * local[:, 0] + c * local[:, 1]])
 
 
-def _canopy_quads(world: World) -> tuple[FloatArray, np.ndarray]:
-    """Canopy between the two faces of each row, one convex quad per present segment, with bboxes; cached."""
-    cached = getattr(world, "_canopy_quads", None)
-    if cached is not None:
-        return cached  # type: ignore[no-any-return]
-    quads = []
-    rows = []
-    for r in range(len(world.spec.rows)):
-        left, right = world.face(r, "left"), world.face(r, "right")
-        i = np.nonzero(left.present)[0]
-        q = np.column_stack([left.xy[i], left.xy[i + 1], right.xy[i + 1], right.xy[i]])
-        xs, ys = q[:, 0::2], q[:, 1::2]
-        quads.append(np.column_stack([q, xs.min(axis=1), xs.max(axis=1), ys.min(axis=1), ys.max(axis=1)]))
-        rows.append(np.full(len(i), r))
-    table = (np.ascontiguousarray(np.concatenate(quads)), np.concatenate(rows))
-    world._canopy_quads = table  # type: ignore[attr-defined]
-    return table
-
-
 def collision_at(world: World, points: FloatArray) -> str | None:
     """What the footprint points touch: ``"post"``, ``"trunk"``, ``"canopy row<i>"`` or None."""
     from vinerow.sim._raycast import first_contact
 
-    quads, rows = _canopy_quads(world)
+    quads, rows = world.canopy_quads
     kind, j = first_contact(np.ascontiguousarray(points, dtype=np.float64), world.posts, quads)
     if kind == 1:
         return "post" if world.posts[j, 2] >= world.spec.posts.radius_m - 1e-9 else "trunk"
     if kind == 2:
         return f"canopy row{int(rows[j])}"
     return None
+
+
+class FramePipeline(Protocol):
+    """What the loop needs of :class:`vinerow.pipeline.RowPipeline`."""
+
+    def process_cloud(self, points: NDArray[np.floating], stamp_s: float, pose: Pose2D | None = None) -> FrameResult:
+        ...
+
+
+class _RateConfig(Protocol):
+    @property
+    def rate_hz(self) -> float: ...
+
+
+class DriveArbiter(Protocol):
+    """What the loop needs of :class:`vinerow.vehicle.arbiter.Arbiter`: its tick rate and one tick."""
+
+    @property
+    def config(self) -> _RateConfig: ...
+
+    def step(self, now_s: float, *, planner: VelocityCommand | None = None,
+             wheels_mode: SteeringMode | None = None) -> ArbiterOutput:
+        ...
+
+
+class SimulatedRobot(Protocol):
+    """What the loop needs of :class:`vinerow.sim.robot.SimRobot`."""
+
+    @property
+    def state(self) -> RobotState: ...
+
+    def step(self, drive: DriveCommand, dt_s: float, soil_at: SoilAt | None = None) -> RobotState: ...
+
+    def encoder_reading(self, measured_steer: bool = True) -> EncoderReading: ...
+
+
+FrameHook = Callable[[float, NDArray[np.float32], "FrameResult"], None]  # (t, cloud, frame) of every frame
 
 
 @dataclass
@@ -186,176 +219,209 @@ class _Recorder:
     row_side: list[int | None] = field(default_factory=list)
     phase: list[str] = field(default_factory=list)
 
+    def add(self, t: float, pose: Pose2D, mode: SteeringMode, frame: FrameResult) -> None:
+        """One camera frame: the true pose and mode before it, what the pipeline measured, filtered and decided."""
+        wall, est = frame.wall, frame.estimate
+        self.row_side.append(frame.row_side)
+        self.phase.append(frame.phase)
+        self.t.append(t)
+        self.x.append(pose.x_m)
+        self.y.append(pose.y_m)
+        self.yaw.append(pose.yaw_rad)
+        self.mode.append(mode.value)
+        self.decision.append(frame.decision.value)
+        self.reason.append(frame.reason)
+        self.md.append(float(wall.distance_m) if wall is not None else math.nan)
+        self.mh.append(float(wall.heading_deg) if wall is not None else math.nan)
+        self.fd.append(float(est.distance_m) if est is not None else math.nan)
+        self.fh.append(float(est.heading_deg) if est is not None else math.nan)
 
-def _frame_values(frame: Any) -> tuple[float, float, float, float, str, str]:
-    wall = getattr(frame, "wall", None)
-    est = getattr(frame, "estimate", None)
-    md = float(wall.distance_m) if wall is not None else math.nan
-    mh = float(wall.heading_deg) if wall is not None else math.nan
-    fd = float(est.distance_m) if est is not None else math.nan
-    fh = float(est.heading_deg) if est is not None else math.nan
-    decision = getattr(frame, "decision", None)
-    reason = getattr(frame, "reason", "") or ""
-    label = str(getattr(decision, "value", decision))
-    return md, mh, fd, fh, label, str(reason)
+
+@dataclass
+class _RunState:
+    """What changes over a run besides the recorded frames."""
+
+    state: RobotState
+    planner_cmd: VelocityCommand | None = None  # the last frame's command, until the arbiter takes it
+    drive: DriveCommand = field(default_factory=DriveCommand)
+    frames: int = 0
+    last_decision: str = ""
+    mission_done: bool = False
+    still_since_s: float | None = None
+    odometry_error_m: float = 0.0  # largest position drift of the odometry seen at a frame
+    collisions: list[dict[str, Any]] = field(default_factory=list)
+    render_s: float = 0.0
+    pipeline_s: float = 0.0
+    vehicle_s: float = 0.0
+
+
+class _ClosedLoop:
+    """The parts of one run: the camera frame, the vehicle tick, the end checks and the result."""
+
+    def __init__(self, world: World, pipeline: FramePipeline, arbiter: DriveArbiter, robot: SimulatedRobot,
+                 rng: np.random.Generator, config: LoopConfig, progress: ProgressCallback | None,
+                 clock: Callable[[], float], frame_hook: FrameHook | None, mission: bool) -> None:
+        self.world, self.pipeline, self.arbiter, self.robot, self.rng = world, pipeline, arbiter, robot, rng
+        self.config, self.progress, self.clock, self.frame_hook, self.mission = config, progress, clock, frame_hook, \
+            mission
+        self.face = world.followed_face
+        self.forward = world.spec.follow.face == "left"
+        self.end_s = float(self.face.s_m[-1])
+        crop = None if config.full_frames else CropHint()
+        self.camera = DepthCamera(config.camera, config.mount, crop=crop, parallel=config.parallel_render)
+        self.cloud = np.empty((config.camera.height_px, config.camera.width_px, 3), dtype=np.float32)
+        self.dt_s = 1.0 / config.physics_hz
+        self.schedule = MultiRateSchedule(config.physics_hz,
+                                          {"camera": config.camera.rate_hz, "arbiter": arbiter.config.rate_hz})
+        self.soil_at = soil_lookup(world)
+        self.footprint_m = config.footprint_m
+        self.run = _RunState(robot.state)
+        self.rec = _Recorder()
+        self.odometry = (WheelOdometry(OdometryConfig(geometry=config.geometry), start=self.run.state.pose)
+                         if config.odometry == "encoders" else None)
+
+    def camera_frame(self, t: float) -> None:
+        """Render at the true pose, run the pipeline on the odometry pose, record; report progress."""
+        run, clock = self.run, self.clock
+        pose = run.state.pose
+        run.frames += 1
+        t0 = clock()
+        self.camera.render(self.world, pose, self.rng, full=self.config.full_frames, out=self.cloud)
+        t1 = clock()
+        if self.odometry is not None:
+            self.odometry.update(self.robot.encoder_reading())
+            odo_pose = self.odometry.pose
+            run.odometry_error_m = max(run.odometry_error_m,
+                                       math.hypot(odo_pose.x_m - pose.x_m, odo_pose.y_m - pose.y_m))
+        else:
+            odo_pose = pose  # ground truth as perfect odometry
+        frame = self.pipeline.process_cloud(self.cloud, t, odo_pose)
+        t2 = clock()
+        run.render_s += t1 - t0
+        run.pipeline_s += t2 - t1
+        if self.frame_hook is not None:
+            self.frame_hook(t, self.cloud, frame)
+        run.planner_cmd = frame.command
+        self.rec.add(t, pose, run.state.mode, frame)
+        run.last_decision = self.rec.decision[-1]
+        if self.mission and frame.phase == "done":
+            run.mission_done = True
+        if self.progress is not None and run.frames % 30 == 0:
+            self._report_progress(t)
+
+    def _report_progress(self, t: float) -> None:
+        assert self.progress is not None
+        max_time_s = self.config.max_time_s
+        if self.mission:
+            self.progress(t, max_time_s)
+            return
+        rec, follow = self.rec, self.world.spec.follow
+        e = face_errors(self.face, np.array(rec.x[-1:]), np.array(rec.y[-1:]), np.array(rec.yaw[-1:]),
+                        follow.distance_m, self.forward)
+        done_m = float(e.along_m[0]) if self.forward else self.end_s - float(e.along_m[0])
+        self.progress(max(t / max_time_s * self.end_s, done_m), self.end_s)
+
+    def vehicle_step(self, tick: int, t: float) -> Pose2D:
+        """The arbiter when it is due (with the wheels' settled mode as feedback), then one physics step."""
+        run = self.run
+        t0 = self.clock()
+        if self.schedule.runs("arbiter", tick):
+            out = self.arbiter.step(t, planner=run.planner_cmd, wheels_mode=run.state.settled_mode)
+            run.planner_cmd = None
+            run.drive = out.drive
+        run.state = self.robot.step(run.drive, self.dt_s, soil_at=self.soil_at)
+        run.vehicle_s += self.clock() - t0
+        pose = run.state.pose
+        if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
+            raise SimulationError(f"robot state diverged at t = {t:.2f} s")
+        return pose
+
+    def end_reason(self, tick: int, t: float, pose: Pose2D) -> str | None:
+        """Why the run ends after this tick (collision, row end, mission done, stopped), or None."""
+        run = self.run
+        if tick % 2 == 0:
+            what = collision_at(self.world, footprint_points(pose, *self.footprint_m))
+            if what is not None:
+                run.collisions.append({"t_s": round(t + self.dt_s, 3), "x_m": pose.x_m, "y_m": pose.y_m,
+                                       "with": what})
+                return "collision"
+        if tick % 10 == 0 and not self.mission:
+            err = face_errors(self.face, np.array([pose.x_m]), np.array([pose.y_m]), np.array([pose.yaw_rad]),
+                              self.world.spec.follow.distance_m, self.forward)
+            along = float(err.along_m[0])
+            past = along >= self.end_s - 1e-6 if self.forward else along <= 1e-6
+            if past and not bool(err.inside[0]):
+                return "row_end"
+        if run.mission_done:
+            return "mission_done"
+        s = run.state
+        moving = abs(s.vx_mps) + abs(s.vy_mps) + abs(s.wz_radps) > 1e-4
+        if run.last_decision == "stop" and not moving:
+            run.still_since_s = t if run.still_since_s is None else run.still_since_s
+            if t - run.still_since_s >= self.config.stopped_timeout_s:
+                return "stopped"
+        else:
+            run.still_since_s = None
+        return None
+
+    def result(self, end_reason: str, sim_time_s: float, wall_time_s: float) -> SimResult:
+        """The recorded frames and the metrics, with the odometry drift, mission series and stage timings."""
+        run = self.run
+        result = _result(self.world, self.rec, run.collisions, end_reason, sim_time_s, wall_time_s, self.forward)
+        result.metrics["odometry"] = self.config.odometry
+        result.metrics["odometry_max_error_m"] = round(run.odometry_error_m, 4)
+        result.extra["row_side"] = self.rec.row_side
+        result.extra["phase"] = self.rec.phase
+        frames = max(run.frames, 1)
+        result.extra["timing_ms_per_frame"] = {
+            "render": 1e3 * run.render_s / frames,
+            "pipeline": 1e3 * run.pipeline_s / frames,
+            "vehicle": 1e3 * run.vehicle_s / frames,
+        }
+        return result
 
 
 def run_closed_loop(
     world: World,
-    pipeline: Any,
-    arbiter: Any,
-    robot: Any,
+    pipeline: FramePipeline,
+    arbiter: DriveArbiter,
+    robot: SimulatedRobot,
     rng: np.random.Generator,
     config: LoopConfig = LoopConfig(),
     progress: ProgressCallback | None = None,
     clock: Callable[[], float] = time.perf_counter,
-    frame_hook: Callable[[float, np.ndarray, Any], None] | None = None,
+    frame_hook: FrameHook | None = None,
     mission: bool = False,
 ) -> SimResult:
     """Run the loop until the row end, a collision, a standstill or ``max_time_s``.
 
-    ``pipeline`` has ``process_cloud(points, stamp_s) -> FrameResult``;
-    ``arbiter`` has ``step(now_s, planner=VelocityCommand | None) -> ArbiterOutput``;
-    ``robot`` has ``state`` and ``step(drive, dt_s, soil_at=None) -> RobotState``.
-    ``frame_hook(t, cloud, frame)`` sees every rendered cloud (recording).
-    ``mission``: the pipeline runs the whole-block mission (it gets the pose
-    with every frame; the run ends when its phase is ``done``, not at the end
-    of the first face).
+    Per physics tick: a camera frame when one is due (``config.camera.rate_hz``),
+    the arbiter when it is due (``arbiter.config.rate_hz``), then one robot step
+    and the end checks.  ``frame_hook(t, cloud, frame)`` sees every rendered
+    cloud (recording).  ``mission``: the pipeline runs the whole-block mission
+    (the run ends when its phase is ``done``, not at the end of the first face).
     """
     started = clock()
-    follow = world.spec.follow
-    face = world.followed_face
-    forward = follow.face == "left"
-    crop = None if config.full_frames else CropHint()
-    camera = DepthCamera(config.camera, config.mount, crop=crop, parallel=config.parallel_render)
-    dt = 1.0 / config.physics_hz
-    cam_hz = config.camera.rate_hz
-    ctrl_hz = float(getattr(getattr(arbiter, "config", None), "rate_hz", 10.0))
-    n_max = math.ceil(config.max_time_s * config.physics_hz)
-    rec = _Recorder()
-    cam_k = 0
-    ctrl_k = 0
-    planner_cmd: VelocityCommand | None = None
-    drive = DriveCommand()
-    state = robot.state
-    collisions: list[dict[str, Any]] = []
+    loop = _ClosedLoop(world, pipeline, arbiter, robot, rng, config, progress, clock, frame_hook, mission)
     end_reason = "timeout"
-    still_since: float | None = None
-    mission_done = False
-    last_decision = ""
-    soil_at = soil_lookup(world)
-    end_s = float(face.s_m[-1])
-    cloud = np.empty((config.camera.height_px, config.camera.width_px, 3), dtype=np.float32)
-    timings = {"render_s": 0.0, "pipeline_s": 0.0, "vehicle_s": 0.0, "frames": 0}
-    foot_l, foot_w = config.footprint_m
     n = 0
-    odometry = (WheelOdometry(OdometryConfig(geometry=config.geometry), start=state.pose)
-                if config.odometry == "encoders" and hasattr(robot, "encoder_reading") else None)
-    odo_error_m = 0.0
-    for n in range(n_max + 1):
-        t = n * dt
-        pose = state.pose
-        if n * cam_hz >= cam_k * config.physics_hz - 1e-9:
-            cam_k += 1
-            t0 = clock()
-            camera.render(world, pose, rng, full=config.full_frames, out=cloud)
-            t1 = clock()
-            if odometry is not None:
-                odometry.update(robot.encoder_reading())
-                odo_pose = odometry.pose
-                odo_error_m = max(odo_error_m, math.hypot(odo_pose.x_m - pose.x_m, odo_pose.y_m - pose.y_m))
-            else:
-                odo_pose = pose  # ground truth as perfect odometry
-            frame = pipeline.process_cloud(cloud, t, odo_pose)
-            t2 = clock()
-            timings["render_s"] += t1 - t0
-            timings["pipeline_s"] += t2 - t1
-            timings["frames"] += 1
-            if frame_hook is not None:
-                frame_hook(t, cloud, frame)
-            planner_cmd = getattr(frame, "command", None)
-            md, mh, fd, fh, decision, reason = _frame_values(frame)
-            last_decision = decision
-            rec.row_side.append(getattr(frame, "row_side", None))
-            rec.phase.append(str(getattr(frame, "phase", "")))
-            if mission and rec.phase[-1] == "done":
-                mission_done = True
-            rec.t.append(t)
-            rec.x.append(pose.x_m)
-            rec.y.append(pose.y_m)
-            rec.yaw.append(pose.yaw_rad)
-            rec.mode.append(str(getattr(state.mode, "value", state.mode)))
-            rec.decision.append(decision)
-            rec.reason.append(reason)
-            rec.md.append(md)
-            rec.mh.append(mh)
-            rec.fd.append(fd)
-            rec.fh.append(fh)
-            if progress is not None and cam_k % 30 == 0:
-                if mission or not len(rec.x):
-                    progress(t, config.max_time_s)
-                else:
-                    e = face_errors(face, np.array(rec.x[-1:]), np.array(rec.y[-1:]), np.array(rec.yaw[-1:]),
-                                    follow.distance_m, forward)
-                    done_m = float(e.along_m[0]) if forward else end_s - float(e.along_m[0])
-                    progress(max(t / config.max_time_s * end_s, done_m), end_s)
-        t0 = clock()
-        if n * ctrl_hz >= ctrl_k * config.physics_hz - 1e-9:
-            ctrl_k += 1
-            # wheel feedback: the mode the wheels have settled in (None while they turn)
-            out = arbiter.step(t, planner=planner_cmd, wheels_mode=getattr(state, "settled_mode", None))
-            planner_cmd = None
-            drive = out.drive
-        state = robot.step(drive, dt, soil_at=soil_at)
-        timings["vehicle_s"] += clock() - t0
-        pose = state.pose
-        if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
-            raise SimulationError(f"robot state diverged at t = {t:.2f} s")
-        if n % 2 == 0:
-            what = collision_at(world, footprint_points(pose, foot_l, foot_w))
-            if what is not None:
-                collisions.append({"t_s": round(t + dt, 3), "x_m": pose.x_m, "y_m": pose.y_m, "with": what})
-                end_reason = "collision"
-                break
-        err = face_errors(face, np.array([pose.x_m]), np.array([pose.y_m]), np.array([pose.yaw_rad]),
-                          follow.distance_m, forward) if n % 10 == 0 else None
-        if err is not None and not mission:
-            along = float(err.along_m[0])
-            past = along >= end_s - 1e-6 if forward else along <= 1e-6
-            if past and not bool(err.inside[0]):
-                end_reason = "row_end"
-                break
-        if mission_done:
-            end_reason = "mission_done"
+    for n in range(math.ceil(config.max_time_s * config.physics_hz) + 1):
+        t = n * loop.dt_s
+        if loop.schedule.runs("camera", n):
+            loop.camera_frame(t)
+        pose = loop.vehicle_step(n, t)
+        why = loop.end_reason(n, t, pose)
+        if why is not None:
+            end_reason = why
             break
-        moving = abs(float(getattr(state, "vx_mps", 0.0))) + abs(float(getattr(state, "vy_mps", 0.0))) + abs(
-            float(getattr(state, "wz_radps", 0.0))) > 1e-4
-        if last_decision == "stop" and not moving:
-            still_since = t if still_since is None else still_since
-            if t - still_since >= config.stopped_timeout_s:
-                end_reason = "stopped"
-                break
-        else:
-            still_since = None
-    sim_time = (n + 1) * dt
+    sim_time = (n + 1) * loop.dt_s
     wall_time = clock() - started
     if progress is not None:
         progress(config.max_time_s, config.max_time_s)
-    result = _result(world, rec, collisions, end_reason, sim_time, wall_time, forward)
-    result.metrics["odometry"] = config.odometry if odometry is not None else "truth"
-    result.metrics["odometry_max_error_m"] = round(odo_error_m, 4)  # largest position drift seen at a frame
-    result.extra["row_side"] = rec.row_side
-    result.extra["phase"] = rec.phase
-    frames = max(int(timings["frames"]), 1)
-    result.extra["timing_ms_per_frame"] = {
-        "render": 1e3 * timings["render_s"] / frames,
-        "pipeline": 1e3 * timings["pipeline_s"] / frames,
-        "vehicle": 1e3 * timings["vehicle_s"] / frames,
-    }
-    return result
+    return loop.result(end_reason, sim_time, wall_time)
 
 
-def soil_lookup(world: World) -> Callable[[float, float], Any] | None:
+def soil_lookup(world: World) -> SoilAt | None:
     """``soil_at(x, y)`` for SimRobot: a terramechanics Soil, or None on firm (rigid) ground."""
     spec = world.spec
     names = {spec.soil, *(r.soil for r in spec.soil_regions)}
@@ -365,13 +431,10 @@ def soil_lookup(world: World) -> Callable[[float, float], Any] | None:
 
     soils = {name: (None if name == "firm" else get_soil(name)) for name in names}
 
-    def soil_at(x_m: float, y_m: float) -> Any:
+    def soil_at(x_m: float, y_m: float) -> Soil | None:
         return soils[world.soil_at(x_m, y_m)]
 
     return soil_at
-
-
-_soil_lookup = soil_lookup  # the name vinerow.ros.sim_node imports
 
 
 def _result(world: World, rec: _Recorder, collisions: list[dict[str, Any]], end_reason: str, sim_time: float,

@@ -18,6 +18,7 @@ backwards (end to start).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -307,6 +308,24 @@ class World:
     @property
     def followed_face(self) -> Face:
         return self.face(self.spec.follow.row, self.spec.follow.face)
+
+    @functools.cached_property
+    def canopy_quads(self) -> tuple[FloatArray, NDArray[np.int64]]:
+        """The canopy between each row's two faces for the collision check, computed once.
+
+        One convex quad per present segment, ``(Q, 12)``: the corners (left i, left i+1, right i+1,
+        right i; x, y each) then the bounding box (x min, x max, y min, y max); and the row of each quad.
+        """
+        quads = []
+        rows = []
+        for r in range(len(self.spec.rows)):
+            left, right = self.face(r, "left"), self.face(r, "right")
+            i = np.nonzero(left.present)[0]
+            q = np.column_stack([left.xy[i], left.xy[i + 1], right.xy[i + 1], right.xy[i]])
+            xs, ys = q[:, 0::2], q[:, 1::2]
+            quads.append(np.column_stack([q, xs.min(axis=1), xs.max(axis=1), ys.min(axis=1), ys.max(axis=1)]))
+            rows.append(np.full(len(i), r))
+        return np.ascontiguousarray(np.concatenate(quads)), np.concatenate(rows)
 
     def soil_at(self, x_m: float, y_m: float) -> str:
         """Name of the soil under a world point (the last soil region containing it, else the default)."""

@@ -23,13 +23,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from vinerow.errors import ConfigError
 from vinerow.sim.camera import CameraConfig
-from vinerow.sim.loop import LoopConfig, ProgressCallback, SimResult, run_closed_loop
+from vinerow.sim.loop import FrameHook, LoopConfig, ProgressCallback, SimResult, run_closed_loop
 from vinerow.sim.metrics import (
     filter_errors,
     mark_row_ends,
@@ -39,6 +39,9 @@ from vinerow.sim.metrics import (
     summarize_errors,
 )
 from vinerow.sim.world import CanopySpec, Face, World, WorldSpec, block_spec
+
+if TYPE_CHECKING:
+    from vinerow.pipeline import RowPipeline
 
 CONTROLLERS = ("thesis", "tracking")
 FILTERS = ("thesis", "cv", "none")
@@ -122,11 +125,10 @@ COMPARE_SUITE = ("straight", "curved", "gaps", "noisy", "dropouts")
 
 
 def _register_soil_scenarios() -> None:
-    from vinerow.sim.scenarios.soil import soil_scenarios  # soft-soil worlds (issue 6, docs/soft-soil.md)
+    from vinerow.sim.scenarios.soil import SOIL_SCENARIOS  # soft-soil worlds (issue 6, docs/soft-soil.md)
 
-    for sc in soil_scenarios():
-        assert isinstance(sc, Scenario)
-        SCENARIOS[sc.name] = sc
+    for name, description, world in SOIL_SCENARIOS:
+        SCENARIOS[name] = Scenario(name, description, world)
 
 
 _register_soil_scenarios()
@@ -212,7 +214,7 @@ def run_scenario(
     max_time_s: float | None = None,
     full_frames: bool = False,
     progress: ProgressCallback | None = None,
-    frame_hook: Callable[[float, np.ndarray, Any], None] | None = None,
+    frame_hook: FrameHook | None = None,
 ) -> SimResult:
     """Build everything for a scenario (or a user's ``world``) and run the closed loop."""
     from vinerow.sim.robot import SimRobot, SimRobotConfig
@@ -240,7 +242,7 @@ def run_scenario(
     return result
 
 
-def _mission_metrics(result: SimResult, world: World, pipeline: Any) -> None:
+def _mission_metrics(result: SimResult, world: World, pipeline: RowPipeline) -> None:
     """Per row side coverage, RMS, time, entry error and where its end was found; the mission's interventions.
 
     Per side (``metrics["row_sides"]``, :func:`vinerow.sim.metrics.row_side_metrics`
@@ -260,8 +262,10 @@ def _mission_metrics(result: SimResult, world: World, pipeline: Any) -> None:
     per_side, lat, head = row_side_metrics(faces, [f.side == "left" for f in faces], world.spec.follow.distance_m,
                                            result.t, result.x, result.y, result.yaw, result.extra["row_side"],
                                            result.extra["phase"])
+    from vinerow.control.rows import Mission
+
     end_errors: dict[int, float] = {}
-    for end in getattr(pipeline.controller, "row_ends", []):
+    for end in pipeline.controller.row_ends if isinstance(pipeline.controller, Mission) else ():
         i = int(end.row_side)
         if 0 <= i < len(per_side):
             end_errors[i] = float(end.progress_m) - float(sides[i].length_m)

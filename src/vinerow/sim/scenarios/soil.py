@@ -12,6 +12,7 @@ slips about 0.73 on the clayey soil; see docs/soft-soil.md.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -51,14 +52,10 @@ def soft_block_spec(
     return replace(base, soil_regions=tuple(regions))
 
 
-def soil_scenarios() -> list[object]:
-    """The Scenario entries registered in ``vinerow.sim.scenarios.SCENARIOS``."""
-    from vinerow.sim.scenarios import Scenario
-
-    return [
-        Scenario("soft", "alleys of clayey soil with wet patches under one wheel track, firm headlands "
-                 "(the thesis's outdoor failure, docs/soft-soil.md)", lambda seed: soft_block_spec(seed)),
-        Scenario("soft-sand", "alleys of sandy loam with wet sandy loam patches, firm headlands",
-                 lambda seed: soft_block_spec(seed, soil="sandy loam", patch_soil="wet sandy loam",
-                                              name="soft-sand")),
-    ]
+# (name, description, seed -> world) of each soft-soil scenario; vinerow.sim.scenarios makes them Scenario entries
+SOIL_SCENARIOS: tuple[tuple[str, str, Callable[[int], WorldSpec]], ...] = (
+    ("soft", "alleys of clayey soil with wet patches under one wheel track, firm headlands "
+     "(the thesis's outdoor failure, docs/soft-soil.md)", lambda seed: soft_block_spec(seed)),
+    ("soft-sand", "alleys of sandy loam with wet sandy loam patches, firm headlands",
+     lambda seed: soft_block_spec(seed, soil="sandy loam", patch_soil="wet sandy loam", name="soft-sand")),
+)

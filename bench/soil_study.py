@@ -1,5 +1,8 @@
 """Soft-soil experiments of issue 6 on the simulated robot (docs/soft-soil.md; bench/soft_soil.py prints them).
 
+An experiment harness, not part of the package: ``bench/soft_soil.py`` (run from the repository root, this
+folder on ``sys.path``) and ``tests/sim`` (``tests/sim/conftest.py`` loads it as ``soil_study``) import it.
+
 * :func:`run_soil_case`: one closed-loop run (camera, pipeline, arbiter,
   :class:`~vinerow.sim.robot.SimRobot` in its force-balance soil model) on a
   soft-soil world, with a chosen controller, wheel size and traction mode;
@@ -241,7 +244,7 @@ def slip_estimation_run(
     true heading) or ``"vo"`` (visual odometry, 30 Hz, 2 cm/s + 2 % of the speed).  A gyro gives the yaw rate
     (0.005 rad/s noise) and the steering angles are measured.
     """
-    from vinerow.estimation.slip import SlipEstimator, SlipEstimatorConfig
+    from vinerow.estimation.slip import SlipEstimator, SlipEstimatorConfig, simulated_ground_velocity
 
     if reference not in ("gps", "vo"):
         raise ConfigError(f"reference must be 'gps' or 'vo', got {reference!r}")
@@ -269,7 +272,7 @@ def slip_estimation_run(
             if t >= t_next - 1e-9:
                 t_next += 1.0 / rate_hz
                 noise = std if reference == "gps" else std + 0.02 * math.hypot(s.vx_mps, s.vy_mps)
-                ground = (s.vx_mps + float(rng.normal(0, noise)), s.vy_mps + float(rng.normal(0, noise)))
+                ground = simulated_ground_velocity((s.vx_mps, s.vy_mps), noise, rng)
             e = est.step(t, omega, ground, yaw_rate_radps=s.wz_radps + float(rng.normal(0, 0.005)),
                          wheel_angle_rad=s.wheel_angles_rad)
             rim = s.wheel_speeds_radps * cfg.geometry.wheel_radius_m
