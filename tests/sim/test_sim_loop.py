@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from vinerow.errors import ConfigError, SimulationError
-from vinerow.records import Pose2D
+from vinerow.records import Pose2D, SteeringMode
 from vinerow.sim.camera import CameraConfig
 from vinerow.sim.loop import LoopConfig, collision_at, footprint_points, run_closed_loop
 from vinerow.sim.robot import SimRobot
@@ -158,3 +158,46 @@ def test_bad_odometry_source_is_refused() -> None:
 
     with pytest.raises(SimulationError, match="odometry"):
         LoopConfig(odometry="gps")
+
+
+def test_frames_and_arbiter_ticks_follow_the_schedule(short_world: World) -> None:
+    from vinerow.pipeline import FrameResult
+    from vinerow.records import VelocityCommand
+    from vinerow.sim.schedule import MultiRateSchedule
+    from vinerow.vehicle.arbiter import ArbiterConfig, ArbiterOutput
+
+    class CountingPipeline:
+        def __init__(self) -> None:
+            self.inner = build_pipeline("tracking", "cv", None, short_world, np.random.default_rng(0))
+            self.stamps: list[float] = []
+
+        def process_cloud(self, points: np.ndarray, stamp_s: float, pose: Pose2D | None = None) -> FrameResult:
+            self.stamps.append(stamp_s)
+            return self.inner.process_cloud(points, stamp_s, pose)
+
+    class SlowArbiter:
+        """A 5 Hz arbiter: the loop reads the rate from its config."""
+
+        def __init__(self) -> None:
+            self.inner = Arbiter.autonomous(ArbiterConfig(rate_hz=5.0))
+            self.stamps: list[float] = []
+
+        @property
+        def config(self) -> ArbiterConfig:
+            return self.inner.config
+
+        def step(self, now_s: float, *, planner: VelocityCommand | None = None,
+                 wheels_mode: SteeringMode | None = None) -> ArbiterOutput:
+            self.stamps.append(now_s)
+            return self.inner.step(now_s, planner=planner, wheels_mode=wheels_mode)
+
+    pipeline, arbiter = CountingPipeline(), SlowArbiter()
+    robot = SimRobot(start=short_world.start_pose(along_m=0.5))
+    cfg = LoopConfig(max_time_s=2.0, camera=SMALL)
+    res = run_closed_loop(short_world, pipeline, arbiter, robot, np.random.default_rng(0), cfg)
+    assert res.end_reason == "timeout"
+    schedule = MultiRateSchedule(100.0, {"camera": 30.0, "arbiter": 5.0})
+    ticks = 201  # 0 .. 2 s
+    assert pipeline.stamps == pytest.approx([n / 100 for n in range(ticks) if schedule.runs("camera", n)])
+    assert len(pipeline.stamps) == schedule.count("camera", ticks) == 61 == res.metrics["frames"]
+    assert arbiter.stamps == pytest.approx([0.2 * k for k in range(11)])
