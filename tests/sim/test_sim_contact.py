@@ -102,3 +102,20 @@ def test_a_bad_model_is_a_simulation_error() -> None:
     c = WheelSoilContact(SimRobotConfig(), slip_model=lambda soil, r, b, n: (float("nan"), 0.0))
     with pytest.raises(SimulationError, match="non-finite"):
         c.drive(0.0, 0.0, 0.0, STRAIGHT, rim(), (0.0, 0.0, 0.0), 0.01, lambda x, y: get_soil("sandy loam"))
+
+
+def test_the_wheel_models_memo_is_a_declared_field_outside_the_soils_value() -> None:
+    from dataclasses import replace
+
+    from vinerow.terramechanics.soils import Soil
+    from vinerow.terramechanics.wheel import wheel_forces
+
+    soil = Soil.from_params(0.7, 5.27, 1515.04, 1.72, 29.0, 0.025, name="loam")
+    twin = Soil.from_params(0.7, 5.27, 1515.04, 1.72, 29.0, 0.025, name="loam")
+    wheel_forces(soil, 0.13, 0.08, 147.0, 0.2)
+    assert set(soil.derived) == {"wheel_constants", "wheel_params"}
+    assert not twin.derived
+    assert soil == twin
+    assert hash(soil) == hash(twin)
+    assert "derived" not in repr(soil)
+    assert not replace(soil, name="copy").derived

@@ -15,10 +15,12 @@ and friends convert to SI (N, m, Pa), which is what the model uses inside.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import Any
 
 from vinerow.errors import SoilError
 
@@ -38,6 +40,10 @@ class Soil:
     K_m: float  # Janosi-Hanamoto shear deformation modulus K (K_x = K_y), metres
     density_kg_m3: float = 1600.0  # bulk density, for the bulldozing term
     source: str = "custom"
+    # what models derive from the parameters, memoised per instance (terramechanics.wheel: the SI constants and
+    # the kernel's parameter vectors); not part of the soil's value: outside __init__, ==, hash and repr, and
+    # fresh in a dataclasses.replace copy
+    derived: dict[str, Any] = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for field in ("n", "kc_kN_per_m_n1", "kphi_kN_per_m_n2", "c_kPa", "phi_deg", "K_m", "density_kg_m3"):

@@ -348,8 +348,8 @@ def _solve_wheels(p: Any, loads: Any, slips: Any, tanbs: Any, guesses: Any, out:
 
 
 def _soil_constants(soil: Soil) -> tuple[float, ...]:
-    """SI constants of a soil, cached on the (frozen) instance."""
-    cached: tuple[float, ...] | None = soil.__dict__.get("_wheel_constants")
+    """SI constants of a soil, memoised in ``soil.derived``."""
+    cached: tuple[float, ...] | None = soil.derived.get("wheel_constants")
     if cached is not None:
         return cached
     phi = soil.phi_rad
@@ -368,16 +368,16 @@ def _soil_constants(soil: Soil) -> tuple[float, ...]:
         d1,
         d2,
     )
-    soil.__dict__["_wheel_constants"] = constants  # frozen dataclass: write the cache around __setattr__
+    soil.derived["wheel_constants"] = constants
     return constants
 
 
 def _param_vector(soil: Soil, r: float, b: float, model: WheelModel) -> FloatArray:
-    """The kernel's parameter vector, cached per (radius, width, model) on the soil instance."""
-    cache: dict[tuple[float, float, int], tuple[WheelModel, FloatArray]] | None = soil.__dict__.get("_wheel_params")
+    """The kernel's parameter vector, memoised per (radius, width, model) in ``soil.derived``."""
+    cache: dict[tuple[float, float, int], tuple[WheelModel, FloatArray]] | None = soil.derived.get("wheel_params")
     if cache is None:
         cache = {}
-        soil.__dict__["_wheel_params"] = cache
+        soil.derived["wheel_params"] = cache
     key = (r, b, id(model))
     hit = cache.get(key)
     if hit is not None and hit[0] is model:
