@@ -262,10 +262,8 @@ def _mission_metrics(result: SimResult, world: World, pipeline: RowPipeline) -> 
     per_side, lat, head = row_side_metrics(faces, [f.side == "left" for f in faces], world.spec.follow.distance_m,
                                            result.t, result.x, result.y, result.yaw, result.extra["row_side"],
                                            result.extra["phase"])
-    from vinerow.control.rows import Mission
-
     end_errors: dict[int, float] = {}
-    for end in pipeline.controller.row_ends if isinstance(pipeline.controller, Mission) else ():
+    for end in getattr(pipeline.controller, "row_ends", []):  # only the mission controller finds row ends
         i = int(end.row_side)
         if 0 <= i < len(per_side):
             end_errors[i] = float(end.progress_m) - float(sides[i].length_m)
