@@ -24,13 +24,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from vinerow.errors import ConfigError
 from vinerow.sim.camera import CameraConfig
-from vinerow.sim.loop import LoopConfig, ProgressCallback, SimResult, run_closed_loop
+from vinerow.sim.loop import FrameHook, LoopConfig, ProgressCallback, SimResult, run_closed_loop
 from vinerow.sim.metrics import (
     filter_errors,
     mark_row_ends,
@@ -40,6 +40,9 @@ from vinerow.sim.metrics import (
     summarize_errors,
 )
 from vinerow.sim.world import CanopySpec, Face, World, WorldSpec, block_spec
+
+if TYPE_CHECKING:
+    from vinerow.pipeline import RowPipeline
 
 __all__ = [
     "COMPARE_SUITE", "CONTROLLERS", "FILTERS", "SCENARIOS", "Scenario", "block_faces", "block_sides",
@@ -129,11 +132,10 @@ COMPARE_SUITE = ("straight", "curved", "gaps", "noisy", "dropouts")
 
 
 def _register_soil_scenarios() -> None:
-    from vinerow.sim.scenarios.soil import soil_scenarios  # soft-soil worlds (issue 6, docs/soft-soil.md)
+    from vinerow.sim.scenarios.soil import SOIL_SCENARIOS  # soft-soil worlds (issue 6, docs/soft-soil.md)
 
-    for sc in soil_scenarios():
-        assert isinstance(sc, Scenario)
-        SCENARIOS[sc.name] = sc
+    for name, description, world in SOIL_SCENARIOS:
+        SCENARIOS[name] = Scenario(name, description, world)
 
 
 _register_soil_scenarios()
@@ -219,7 +221,7 @@ def run_scenario(
     max_time_s: float | None = None,
     full_frames: bool = False,
     progress: ProgressCallback | None = None,
-    frame_hook: Callable[[float, np.ndarray, Any], None] | None = None,
+    frame_hook: FrameHook | None = None,
 ) -> SimResult:
     """Build everything for a scenario (or a user's ``world``) and run the closed loop."""
     from vinerow.sim.robot import SimRobot, SimRobotConfig
@@ -247,7 +249,7 @@ def run_scenario(
     return result
 
 
-def _mission_metrics(result: SimResult, world: World, pipeline: Any) -> None:
+def _mission_metrics(result: SimResult, world: World, pipeline: RowPipeline) -> None:
     """Per row side coverage, RMS, time, entry error and where its end was found; the mission's interventions.
 
     Per side (``metrics["row_sides"]``, :func:`vinerow.sim.metrics.row_side_metrics`
@@ -268,7 +270,7 @@ def _mission_metrics(result: SimResult, world: World, pipeline: Any) -> None:
                                            result.t, result.x, result.y, result.yaw, result.extra["row_side"],
                                            result.extra["phase"])
     end_errors: dict[int, float] = {}
-    for end in getattr(pipeline.controller, "row_ends", []):
+    for end in getattr(pipeline.controller, "row_ends", []):  # only the mission controller finds row ends
         i = int(end.row_side)
         if 0 <= i < len(per_side):
             end_errors[i] = float(end.progress_m) - float(sides[i].length_m)
