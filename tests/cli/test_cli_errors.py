@@ -194,7 +194,7 @@ def test_odom_bad_plot_refused_before_reading(tmp_path: Path, monkeypatch: pytes
                                               capsys: pytest.CaptureFixture[str]) -> None:
     log = tmp_path / "enc.csv"
     log.write_text("stamp,RL,RR,FR,FL,mode,steer\n0,0,0,0,0,2wd,0\n1,100,100,100,100,2wd,0\n")
-    monkeypatch.setattr("vinerow.cli.odom.odometry_from_lines", no_run)
+    monkeypatch.setattr("vinerow.cli.odom.odometry_from_bytes", no_run)
     assert main(["odom", str(log), "--plot", str(tmp_path / "path.foo")]) == 2
     one_line_error(capsys, "--plot", "unknown image format")
     assert main(["odom", str(log), "--plot", str(tmp_path / "nodir" / "path.png")]) == 2

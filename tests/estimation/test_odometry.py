@@ -202,7 +202,7 @@ def test_log_header_errors() -> None:
         odometry_from_lines([])
     with pytest.raises(LogFormatError, match="header"):
         odometry_from_lines(["time,a,b,c,d,mode,steer", "0,0,0,0,0,2wd,0"])
-    with pytest.raises(LogFormatError, match="no usable"):
+    with pytest.raises(LogFormatError, match=r"no usable.*line 2: expected 7"):
         odometry_from_lines(["stamp,RL,RR,FR,FL,mode,steer", "garbage"])
 
 

@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import os
+import stat
 import sys
 import tempfile
 from collections.abc import Iterable
@@ -31,6 +32,8 @@ def finite_float(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if "_" in text:
+        raise argparse.ArgumentTypeError(f"not a plain number: {text!r}")
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
     return value
@@ -41,6 +44,41 @@ def positive_float(text: str) -> float:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
     return value
+
+
+def fraction(text: str) -> float:
+    """argparse type: a number in [0, 1]."""
+    value = finite_float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1]: {text!r}")
+    return value
+
+
+def out_path(text: str) -> Path:
+    """argparse type of ``--out``: a path, never empty (``--out ""`` would mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty path (give a folder name, e.g. --out runs/day1)")
+    return Path(text)
+
+
+def read_input(path: Path, max_bytes: int, what: str) -> bytes:
+    """The bytes of a regular file of at most ``max_bytes`` (a device, a FIFO or a larger file is refused).
+
+    Raises :class:`InputError` in one line that names the limit or the problem.
+    """
+    try:
+        with path.open("rb") as fh:
+            info = os.fstat(fh.fileno())
+            if not stat.S_ISREG(info.st_mode):
+                raise InputError(f"{path}: not a regular file (a device, FIFO or folder cannot be a {what})")
+            if info.st_size > max_bytes:
+                raise InputError(f"{path}: {info.st_size} bytes, over the {what} size limit of {max_bytes} bytes")
+            data = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if len(data) > max_bytes:
+        raise InputError(f"{path}: over the {what} size limit of {max_bytes} bytes")
+    return data
 
 
 def nonnegative_int(text: str) -> int:

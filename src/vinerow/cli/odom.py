@@ -7,9 +7,17 @@ import math
 import sys
 from pathlib import Path
 
-from vinerow.cli._common import check_plot_path, existing_file, print_json
+from vinerow.cli._common import check_plot_path, existing_file, fraction, print_json, read_input
 from vinerow.errors import InputError
-from vinerow.estimation.odometry import CSV_HEADER, OdometryResult, odometry_from_lines
+from vinerow.estimation.odometry import (
+    CSV_HEADER,
+    MAX_LOG_LINES,
+    MAX_STAMP_S,
+    MIN_USED_FRACTION,
+    OdometryResult,
+    odometry_from_bytes,
+)
+from vinerow.io.atomic import atomic_file
 
 DESCRIPTION = f"""\
 Dead-reckon the robot's pose from a wheel-encoder log (thesis Appendix B.6, corrected).
@@ -17,8 +25,11 @@ The CSV needs the header `{",".join(CSV_HEADER)}`: stamp in seconds, the four en
 counters (RL, RR, FR, FL; counting up when that wheel rolls forward; 32-bit wrap-around is
 handled), the steering mode in force (2wd, 4wd, side, circ) and the thesis steering word W
 (-1 right, 0 straight, 1 left at the 30 deg lock; in side mode -1 = sideways, 0 = wheels
-straight).  Malformed lines, repeated or backwards stamps and counter glitches are skipped,
-counted and reported on stderr.  Prints the final pose (start at 0, 0, 0)."""
+straight).  Numbers are plain decimals (12.5, -3, 1e-3; no 1_000, inf or nan), |stamp| <= {MAX_STAMP_S:g} s.
+Malformed lines, stamps out of order (of the well-formed lines the longest run of increasing stamps is
+used, so one absurd stamp costs one line) and counter glitches are skipped, counted and reported on
+stderr; a log of which fewer than --min-used (default {MIN_USED_FRACTION:g}) of the data lines are usable is
+refused.  At most {MAX_LOG_LINES:,} lines.  Prints the final pose (start at 0, 0, 0)."""
 
 EPILOG = """\
 examples:
@@ -26,11 +37,11 @@ examples:
   vinerow odom enc.csv --json
   vinerow odom enc.csv --plot path.png
 
---json prints ONE object: x, y (m), yaw (rad), skipped (lines not used), lines, distance_m, stamp
-(s, of the last reading) and covariance (3x3 of x, y, yaw).
+--json prints ONE object: x, y (m), yaw (rad), skipped (lines not used), lines, used_fraction,
+distance_m, stamp (s, of the last reading) and covariance (3x3 of x, y, yaw).
 
-exit status: 0 pose computed (skipped lines are a warning on stderr), 2 bad input (no such file,
-bad header, no usable reading, bad --plot path)."""
+exit status: 0 pose computed (skipped lines are a warning on stderr), 1 the plot could not be written,
+2 bad input (no such file, bad header, too few usable lines, bad --plot path)."""
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -44,6 +55,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.add_argument("file", type=existing_file, metavar="FILE.csv", help="encoder log")
     parser.add_argument("--json", action="store_true", help="print one JSON object: x, y, yaw, skipped, ...")
     parser.add_argument("--plot", type=Path, metavar="FILE", help="save a plot of the path (png, pdf, svg)")
+    parser.add_argument("--min-used", type=fraction, default=MIN_USED_FRACTION, metavar="F",
+                        help=f"refuse a log of which fewer than this fraction of the data lines are usable "
+                             f"(default {MIN_USED_FRACTION:g})")
     parser.set_defaults(func=run)
 
 
@@ -64,31 +78,45 @@ def _plot(result: OdometryResult, path: Path) -> None:
     ax.legend(loc="best")
     ax.set_title(f"wheel odometry ({result.lines} lines, {result.skipped} skipped)")
     try:
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-    except (OSError, ValueError) as exc:
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, dpi=120, bbox_inches="tight", format=path.suffix.lstrip(".").lower())
+    except OSError as exc:  # a write error (disk full): exit status 1, the contract's "failed", not bad input
+        raise OSError(exc.errno, f"cannot write the plot ({exc.strerror or exc})", str(path)) from None
+    except ValueError as exc:
         raise InputError(f"cannot write the plot {path}: {exc}") from None
     finally:
         plt.close(fig)
+
+
+MAX_LOG_BYTES = 4 << 30  # 4 GiB: MAX_LOG_LINES lines of about 80 characters
+
+
+def _check_utf8(data: bytes, path: Path) -> None:
+    """Refuse a file that is not UTF-8 text (checked only when it holds a non-ASCII byte: a log is ASCII)."""
+    import numpy as np
+
+    if not np.any(np.frombuffer(data, dtype=np.uint8) >= 0x80):
+        return
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"cannot read {path}: not a text (UTF-8) CSV file "
+                         f"(byte {exc.start} is 0x{data[exc.start]:02x})") from None
 
 
 def run(args: argparse.Namespace) -> int:
     path: Path = args.file
     if args.plot is not None:
         check_plot_path(args.plot)  # before the work: a bad --plot loses nothing
-    try:
-        text = path.read_text(encoding="utf-8-sig")  # -sig: a spreadsheet's byte-order mark is not part of the header
-    except UnicodeDecodeError as exc:
-        bad = exc.object[exc.start]
-        raise InputError(f"cannot read {path}: not a text (UTF-8) CSV file (byte {exc.start} is 0x{bad:02x})") from None
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
-    result = odometry_from_lines(text.splitlines())
+    data = read_input(path, MAX_LOG_BYTES, "encoder log")
+    _check_utf8(data, path)
+    result = odometry_from_bytes(data, min_used_fraction=args.min_used)
     if result.skipped:
         print(f"vinerow odom: warning: {result.skipped} of {result.lines} lines skipped", file=sys.stderr)
         for reason in result.warnings[:10]:
             print(f"  {reason}", file=sys.stderr)
-        if len(result.warnings) > 10:
-            print(f"  ... and {len(result.warnings) - 10} more", file=sys.stderr)
+        if result.skipped > 10:
+            print(f"  ... and {result.skipped - 10} more", file=sys.stderr)
     if args.plot is not None:
         _plot(result, args.plot)
     pose = result.final.pose
@@ -100,6 +128,7 @@ def run(args: argparse.Namespace) -> int:
                 "yaw": pose.yaw_rad,
                 "skipped": result.skipped,
                 "lines": result.lines,
+                "used_fraction": result.used / result.lines,
                 "distance_m": result.final.distance_m,
                 "stamp": result.final.stamp_s,
                 "covariance": result.final.covariance,

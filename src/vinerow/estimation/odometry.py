@@ -35,6 +35,7 @@ the simulator test (which uses the vehicle kinematics) a real cross-check.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -283,30 +284,49 @@ class WheelOdometry:
 
 
 # ---------------------------------------------------------------- CSV log
+# A plain decimal number, as a C or a spreadsheet writes it: Python's float() also takes "1_000", "inf",
+# "nan", " 1e3 " and non-ASCII digits, none of which an encoder logger writes.
+_PLAIN_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+MAX_STAMP_S = 1e12  # |stamp| limit (s): about 31,700 years; a larger stamp is a corrupt line, not a time
+MAX_LOG_LINES = 50_000_000  # about 5.8 days at 100 Hz; memory about 100 bytes a line
+MIN_USED_FRACTION = 0.5  # a log with fewer usable lines than this is refused (LogFormatError), not trusted
+MAX_WARNINGS = 100  # reasons kept in OdometryResult.warnings (the count of skipped lines is always exact)
+_COUNT_LIMIT = 2**63  # counters are stored as int64
+
+
+def _plain_float(text: str, what: str) -> float:
+    if not _PLAIN_NUMBER.fullmatch(text):
+        raise LogFormatError(f"{what} {text!r} is not a plain decimal number")
+    return float(text)
+
+
 def _count(text: str) -> int:
     """An encoder count: an integer, or a float with an integral value (B.6 parses the counts with float())."""
-    try:
-        return int(text)
-    except ValueError:
-        value = float(text)
-        if not (math.isfinite(value) and value.is_integer()):
-            raise ValueError(f"counter {text!r} is not a whole number") from None
-        return int(value)
+    value = _plain_float(text, "counter")
+    if not (math.isfinite(value) and value.is_integer()):
+        raise LogFormatError(f"counter {text!r} is not a whole number")
+    count = int(text) if text.lstrip("+-").isdigit() else int(value)
+    if not -_COUNT_LIMIT <= count < _COUNT_LIMIT:
+        raise LogFormatError(f"counter {text!r} is out of the 64-bit range")
+    return count
 
 
 def parse_encoder_line(line: str) -> EncoderReading:
-    """One CSV line ``stamp,RL,RR,FR,FL,mode,steer``; raises ``LogFormatError`` when malformed."""
+    """One CSV line ``stamp,RL,RR,FR,FL,mode,steer``; raises ``LogFormatError`` when malformed.
+
+    Numbers must be plain decimals (``12.5``, ``-3``, ``1e-3``); ``|stamp|`` must not exceed
+    :data:`MAX_STAMP_S`.
+    """
     parts = [p.strip() for p in line.strip().split(",")]
     if len(parts) != 7:
         raise LogFormatError(f"expected 7 comma-separated fields, got {len(parts)}")
-    try:
-        stamp = float(parts[0])
-        ticks = tuple(_count(p) for p in parts[1:5])
-        steer = float(parts[6])
-    except ValueError as exc:
-        raise LogFormatError(f"bad number ({exc})") from None
+    stamp = _plain_float(parts[0], "stamp")
+    ticks = tuple(_count(p) for p in parts[1:5])
+    steer = _plain_float(parts[6], "steer")
     if not (math.isfinite(stamp) and math.isfinite(steer)):
         raise LogFormatError("stamp and steer must be finite")
+    if abs(stamp) > MAX_STAMP_S:
+        raise LogFormatError(f"stamp {parts[0]} is out of range (|stamp| <= {MAX_STAMP_S:g} s)")
     if not -1.0 <= steer <= 1.0:
         raise LogFormatError(f"steer must be in [-1, 1], got {steer}")
     try:
@@ -327,54 +347,156 @@ class OdometryResult:
     path: FloatArray  # (n, 3) x, y, yaw of every used reading, starting with the start pose
     stamps: FloatArray  # (n,)
     lines: int  # data lines read (header excluded)
-    skipped: int  # lines not used: malformed, repeated/backwards stamps, glitches
-    warnings: tuple[str, ...]
+    skipped: int  # lines not used: malformed, out-of-order stamps, glitches
+    warnings: tuple[str, ...]  # the reasons of the first MAX_WARNINGS skipped lines, in line order
+
+    @property
+    def used(self) -> int:
+        """Data lines that went into the pose."""
+        return self.lines - self.skipped
 
 
-def odometry_from_lines(lines: Iterable[str], config: OdometryConfig = OdometryConfig()) -> OdometryResult:
-    """Run :class:`WheelOdometry` over the lines of a CSV log (header ``stamp,RL,RR,FR,FL,mode,steer``).
+def odometry_from_lines(lines: Iterable[str], config: OdometryConfig = OdometryConfig(),
+                        min_used_fraction: float = MIN_USED_FRACTION) -> OdometryResult:
+    """:func:`odometry_from_bytes` over the lines of a CSV log (header ``stamp,RL,RR,FR,FL,mode,steer``)."""
+    return odometry_from_bytes("\n".join(lines).encode("utf-8"), config, min_used_fraction)
 
-    Malformed lines are skipped and counted; a missing or wrong header, or a
-    log with no usable reading, raises ``LogFormatError``.
-    """
-    odo = WheelOdometry(config)
-    it = iter(lines)
-    header = None
-    for raw in it:
-        if raw.strip():
-            header = tuple(h.strip() for h in raw.strip().split(","))
-            break
-    if header is None:
-        raise LogFormatError("the encoder log is empty")
-    if header != CSV_HEADER:
-        raise LogFormatError(f"bad header {','.join(header)!r}; expected {','.join(CSV_HEADER)!r}")
-    path = [(odo.pose.x_m, odo.pose.y_m, odo.pose.yaw_rad)]
-    stamps: list[float] = []
-    count = 0
-    for number, raw in enumerate(it, start=2):
-        if not raw.strip():
-            continue
-        count += 1
+
+def _header(data: bytes) -> tuple[int, int]:
+    """(line number of the header, offset just after it); LogFormatError for an empty log or a wrong header."""
+    pos, number = 0, 1
+    while pos < len(data):
+        end = data.find(b"\n", pos)
+        end = len(data) if end < 0 else end
+        raw = data[pos:end].strip()
+        if raw:
+            header = tuple(h.strip() for h in raw.decode("utf-8", "replace").split(","))
+            if header != CSV_HEADER:
+                shown = ",".join(header)[:200]
+                raise LogFormatError(f"bad header {shown!r}; expected {','.join(CSV_HEADER)!r}")
+            return number, end + 1
+        pos, number = end + 1, number + 1
+    raise LogFormatError("the encoder log is empty")
+
+
+@dataclass
+class _Parsed:
+    line_a: NDArray[np.int64]
+    line_b: NDArray[np.int64]
+    status: NDArray[np.int8]
+    stamp: FloatArray
+    ticks: NDArray[np.int64]
+    mode: NDArray[np.int8]
+    steer: FloatArray
+
+
+def _parse_all(data: bytes, start: int, first_line: int,
+               min_used_fraction: float) -> tuple[_Parsed, int, list[tuple[int, str]]]:
+    """The kernel's parse, the lines it hands back re-parsed in Python; (parsed, data lines, errors (index, why))."""
+    from vinerow.estimation import _odometry_log as k
+
+    n_lines = data.count(b"\n", start) + 1 if start <= len(data) else 0
+    if n_lines > MAX_LOG_LINES:
+        raise LogFormatError(f"the log has {n_lines} lines, over the limit of {MAX_LOG_LINES} (MAX_LOG_LINES)")
+    buf = np.frombuffer(data, dtype=np.uint8)
+    parsed = _Parsed(*k.parse_log(buf, start, n_lines, MAX_STAMP_S, k._POW10))
+    data_lines = int(np.count_nonzero(parsed.status != k.BLANK))
+    allowed_bad = data_lines - math.ceil(min_used_fraction * data_lines)
+    modes = tuple(SteeringMode)
+    errors: list[tuple[int, str]] = []
+    bad = 0
+    for i in np.flatnonzero(parsed.status == k.SLOW).tolist():
+        text = data[int(parsed.line_a[i]):int(parsed.line_b[i])].decode("utf-8", "replace")
         try:
-            reading = parse_encoder_line(raw)
+            r = parse_encoder_line(text)
         except LogFormatError as exc:
-            odo.skip(f"line {number}: {exc}; skipped")
+            bad += 1
+            if len(errors) < MAX_WARNINGS:
+                errors.append((i, str(exc)))
+            if bad > allowed_bad:  # refused whatever the rest holds: stop reading a log of garbage
+                raise LogFormatError(
+                    f"no usable log: {bad} of {data_lines} data lines are malformed, more than the "
+                    f"{100 * (1 - min_used_fraction):g} % the odometry tolerates; first: line "
+                    f"{first_line + errors[0][0]}: {errors[0][1]}") from None
             continue
-        was_started = odo.started
-        est = odo.update(reading)
-        if not was_started and odo.started:
-            stamps.append(reading.stamp_s)  # the first reading fixes the start pose
-        if est is not None:
-            stamps.append(est.stamp_s)
-            path.append((est.pose.x_m, est.pose.y_m, est.pose.yaw_rad))
-    if not stamps:
-        raise LogFormatError(f"no usable reading in {count} data lines")
-    return OdometryResult(
-        final=odo.estimate,
-        path=np.array(path, dtype=np.float64),
-        stamps=np.array(stamps, dtype=np.float64),
-        lines=count,
-        skipped=odo.skipped,
-        warnings=tuple(odo.warnings),
-    )
+        parsed.status[i] = k.OK
+        parsed.stamp[i], parsed.steer[i] = r.stamp_s, r.steer
+        parsed.ticks[i] = r.ticks
+        parsed.mode[i] = modes.index(r.mode)
+    return parsed, data_lines, errors
 
+
+def _skip_reason(why: int, stamp: float, prev_used: float | None, ticks: list[int], reseat: int) -> str:
+    from vinerow.estimation import _odometry_log as k
+
+    if why == k.OUT_OF_ORDER:
+        if prev_used is not None and stamp <= prev_used:
+            word = "repeated" if stamp == prev_used else "backwards"
+            return f"stamp {stamp}: {word} timestamp (last used {prev_used}); line skipped"
+        return f"stamp {stamp}: out of order with the stamps that follow it; line skipped"
+    if why == k.RESEAT:
+        return f"stamp {stamp}: counters jumped {reseat} times; restarted from here"
+    return f"stamp {stamp}: implausible counter jump {ticks}; skipped"
+
+
+def odometry_from_bytes(data: bytes, config: OdometryConfig = OdometryConfig(),
+                        min_used_fraction: float = MIN_USED_FRACTION) -> OdometryResult:
+    """Dead-reckon the pose from the bytes of a CSV encoder log (header ``stamp,RL,RR,FR,FL,mode,steer``).
+
+    Linear in the log (compiled parsing and integration, millions of lines a second).  Malformed lines
+    are skipped and counted; of the well-formed ones the longest run of strictly increasing stamps is
+    used, so one absurd stamp costs one line, not every line after it; counter glitches are skipped as
+    :meth:`WheelOdometry.update` skips them.  Raises ``LogFormatError`` for a missing or wrong header, a
+    log of more than :data:`MAX_LOG_LINES` lines, no usable reading, or fewer used lines than
+    ``min_used_fraction`` of the data lines (such a pose would be a confident wrong answer).
+    """
+    from vinerow.estimation import _odometry_log as k
+
+    if not 0.0 <= min_used_fraction <= 1.0:
+        raise ConfigError(f"min_used_fraction must be in [0, 1], got {min_used_fraction!r}")
+    data = data.removeprefix(b"\xef\xbb\xbf")  # a spreadsheet's byte-order mark is not part of the header
+    header_line, start = _header(data)
+    parsed, data_lines, errors = _parse_all(data, start, header_line + 1, min_used_fraction)
+    valid = np.flatnonzero(parsed.status == k.OK)
+    if valid.size == 0:
+        raise LogFormatError(f"no usable reading in {data_lines} data lines")
+    kept = valid[k.increasing_subsequence(parsed.stamp[valid])]
+    g = config.geometry
+    geo = np.array([g.track_m, g.wheelbase_m, math.radians(g.steering_angle_deg)])
+    params = np.array([g.metres_per_tick, config.max_wheel_speed_mps, config.reseat_after,
+                       config.slip_std_per_m, config.yaw_std_per_m, config.counter_bits], dtype=np.float64)
+    state = np.zeros(9)
+    path = np.empty((kept.size + 1, 3))
+    cov = np.zeros((3, 3))
+    reason, rows = k.integrate(parsed.stamp[kept], parsed.ticks[kept], parsed.mode[kept], parsed.steer[kept],
+                               geo, params, state, path, cov)
+    why = np.zeros(parsed.status.size, dtype=np.int8)
+    why[valid] = k.OUT_OF_ORDER
+    why[kept] = reason
+    skipped_idx = np.flatnonzero(why[valid] >= k.OUT_OF_ORDER)
+    skipped = (data_lines - valid.size) + skipped_idx.size
+    used_idx = kept[(reason == k.USED) | (reason == k.FIRST)]
+    warnings = list(errors)
+    for i in valid[skipped_idx[:MAX_WARNINGS]].tolist():
+        before = used_idx[used_idx < i]
+        prev = float(parsed.stamp[before[-1]]) if before.size else None
+        prev_ticks = parsed.ticks[before[-1]] if before.size else parsed.ticks[i]
+        delta = [unwrap_delta(int(n), int(o), config.counter_bits) for n, o in zip(parsed.ticks[i], prev_ticks,
+                                                                                      strict=True)]
+        warnings.append((i, _skip_reason(int(why[i]), float(parsed.stamp[i]), prev, delta, config.reseat_after)))
+    warnings.sort()
+    messages = tuple(f"line {header_line + 1 + i}: {msg}" + ("" if msg.endswith("skipped") or "restarted" in msg
+                                                               else "; skipped") for i, msg in warnings[:MAX_WARNINGS])
+    used = data_lines - skipped
+    if used < min_used_fraction * data_lines:
+        raise LogFormatError(
+            f"no usable log: only {used} of {data_lines} data lines are usable "
+            f"({100 * used / data_lines:.1f} %, below the {100 * min_used_fraction:g} % needed to trust the pose); "
+            f"first: {messages[0] if messages else '-'}")
+    stamps = np.concatenate([parsed.stamp[kept[:1]], parsed.stamp[kept[reason == k.USED]]])
+    final = OdometryEstimate(
+        stamp_s=float(state[8]), pose=Pose2D(float(state[0]), float(state[1]), float(state[2])),
+        vx_mps=float(state[4]), vy_mps=float(state[5]), wz_radps=float(state[6]), covariance=cov,
+        distance_m=float(state[3]), skipped=skipped, residual_m=float(state[7]))
+    return OdometryResult(final=final, path=path[:rows].copy(), stamps=stamps, lines=data_lines, skipped=skipped,
+                          warnings=messages)

@@ -1,0 +1,108 @@
+"""Output that is complete or absent: atomic files and output-folder transactions.
+
+A command that writes results must never leave a file that looks finished but
+is not (a full disk truncating ``world.json``, a 0-byte PNG, Ctrl-C in the
+middle of ``frames.csv``).  Two tools:
+
+- :func:`atomic_file`: write one file under a temporary name in the target's
+  folder and rename it into place (``os.replace``, atomic on POSIX) only
+  when the writing succeeded; on any failure the temporary file is removed
+  and the target is untouched.
+- :class:`OutputFolder`: a transaction over a whole output folder.  The
+  command writes into a hidden staging folder inside the output folder; on
+  success the files are renamed into place, the ``last`` ones (``metrics.json``)
+  at the very end, so a folder holding ``metrics.json`` holds a complete run.
+  On an exception or Ctrl-C the staging folder is removed and the output
+  folder is left as it was (removed if this run created it and it is empty).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from types import TracebackType
+
+STAGING_PREFIX = ".vinerow-partial-"
+
+
+@contextlib.contextmanager
+def atomic_file(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` if the block ends without an exception."""
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        if tmp.exists() and target.exists() and not target.is_file():
+            raise IsADirectoryError(21, "is not a regular file", str(target))
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def write_bytes_atomic(path: str | Path, data: bytes) -> None:
+    """``Path.write_bytes`` that leaves either the old file or the whole new one."""
+    with atomic_file(path) as tmp:
+        tmp.write_bytes(data)
+
+
+class OutputFolder:
+    """``with OutputFolder(out) as staging:`` write every output into ``staging``; see the module docstring."""
+
+    def __init__(self, path: str | Path, last: Sequence[str] = ("metrics.json",)) -> None:
+        self.path = Path(path)
+        self.last = tuple(last)
+        self._created = False
+        self._staging: Path | None = None
+
+    def __enter__(self) -> Path:
+        self._created = not self.path.exists()
+        self.path.mkdir(parents=True, exist_ok=True)
+        self._staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=self.path))
+        return self._staging
+
+    def final(self, staged: Path) -> Path:
+        """Where a path inside the staging folder ends up."""
+        assert self._staging is not None
+        return self.path / Path(staged).relative_to(self._staging)
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        staging = self._staging
+        assert staging is not None
+        if exc_type is None:
+            try:
+                self._commit(staging)
+            except BaseException:
+                self._abort(staging)
+                raise
+        else:
+            self._abort(staging)
+
+    def _commit(self, staging: Path) -> None:
+        names = sorted(p.name for p in staging.iterdir())
+        order = [n for n in names if n not in self.last] + [n for n in self.last if n in names]
+        for name in self.last:  # an older run's metrics.json must not vouch for the files being replaced
+            old = self.path / name
+            if old.is_file() or old.is_symlink():
+                old.unlink()
+        for name in order:
+            target = self.path / name
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            os.replace(staging / name, target)
+        staging.rmdir()
+
+    def _abort(self, staging: Path) -> None:
+        shutil.rmtree(staging, ignore_errors=True)
+        if self._created:
+            with contextlib.suppress(OSError):
+                self.path.rmdir()  # only if empty: never remove what someone else put there
