@@ -148,3 +148,33 @@ def test_subprocess_console_script(shared_data: Path) -> None:
     )
     assert bad.returncode == 2
     assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_negative_numbers_with_exponents_are_option_values(capsys: pytest.CaptureFixture[str], wall_pcd) -> None:
+    path, _, _ = wall_pcd
+    a = run_json(capsys, str(path), "--crop-y", "-1e-1", "0.3")
+    b = run_json(capsys, str(path), "--crop-y", "-0.1", "0.3")
+    assert a["points"] == b["points"] and a["normal"] == b["normal"]
+
+
+def test_collinear_cloud_is_not_a_plane(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    t = np.linspace(0.0, 0.5, 200)
+    line = np.column_stack([t - 0.2, 0.05 + 0 * t, 0.5 + 0.2 * t]) + rng.normal(0.0, 1e-4, (200, 3))
+    write_pcd(tmp_path / "line.pcd", line)
+    assert main(["plane", str(tmp_path / "line.pcd")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "along a line" in err
+
+
+def test_a_bad_file_never_stops_the_others(capsys: pytest.CaptureFixture[str], tmp_path: Path, wall_pcd) -> None:
+    path, _, _ = wall_pcd
+    dup = tmp_path / "dup.pcd"
+    dup.write_bytes(b"VERSION 0.7\nFIELDS x y x\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\n"
+                    b"POINTS 1\nDATA ascii\n1 2 3\n")
+    assert main(["plane", str(dup), "/dev/zero", str(path), "--json"]) == 2
+    cap = capsys.readouterr()
+    out = json.loads(cap.out)
+    assert out["failed"] == 2 and out["files"][2]["inliers"] > 0
+    assert "more than once" in out["files"][0]["error"] and "not a regular file" in out["files"][1]["error"]
+    assert "Traceback" not in cap.err

@@ -220,3 +220,64 @@ def test_write_bad_input(tmp_path: Path) -> None:
         write_pcd(tmp_path / "x.pcd", np.zeros((3, 2)), "binary")
     with pytest.raises(PcdFormatError, match="unknown PCD encoding"):
         write_pcd(tmp_path / "x.pcd", np.zeros((3, 3)), "zip")
+
+
+# ---- reliability: every bad header is one PcdFormatError naming the key, and nothing unbounded ----------------
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        (header(fields="x y x"), "FIELDS names x more than once"),
+        (header().replace(b"VERSION 0.7", b"VERSION abc"), "VERSION 'abc' is not a PCD version"),
+        (header().replace(b"VIEWPOINT 0 0 0 1 0 0 0", b"VIEWPOINT 0 0 x"), "VIEWPOINT '0 0 x' must be 7 finite"),
+        (header().replace(b"VIEWPOINT 0 0 0 1 0 0 0", b"VIEWPOINT 0 0 0 nan 0 0 0"), "VIEWPOINT"),
+        (header(size="4 -4 4"), "SIZE '-4' is not a whole number"),
+        (header(count="1 1 0"), "COUNT 0 of field z"),
+        (header(count="1 1 1e12"), "COUNT '1e12' is not a whole number"),
+        (header(count="1 1 1_000"), "COUNT '1_000' is not a whole number"),
+        (header().replace(b"WIDTH 3", b"WIDTH -3"), "WIDTH '-3'"),
+        (header().replace(b"HEIGHT 1", b"HEIGHT 1\nHEIGHT 1"), "HEIGHT appears twice"),
+        (header(type_="F F f").replace(b"SIZE 4 4 4", b"SIZE 4 4 3"), "unsupported PCD field type/size F3 of field z"),
+    ],
+)
+def test_bad_header_names_the_key(text: bytes, match: str) -> None:
+    with pytest.raises(PcdFormatError, match=match):
+        parse_pcd(text + b"1 2 3\n4 5 6\n7 8 9\n")
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        (header("x y z w", "4 4 4 4", "F F F F", "1 1 1 1000000000000", width=2, data="binary"), "sum of COUNT"),
+        (header(width=10**11, data="binary"), "PCD POINTS 100000000000 is over the limit"),
+        (header("x y z w", "4 4 4 8", "F F F F", "1 1 1 4000", width=10**5, data="binary"), "data size in bytes"),
+        (header(" ".join(f"f{i}" for i in range(300)) + " x y z", " ".join(["4"] * 303), " ".join(["F"] * 303),
+                " ".join(["1"] * 303), width=1, data="binary"), "FIELDS count 303 is over the limit of 256"),
+    ],
+)
+def test_header_limits_refused_before_allocating(text: bytes, match: str) -> None:
+    with pytest.raises(PcdFormatError, match=match):
+        parse_pcd(text)
+
+
+def test_padding_fields_may_repeat_and_pcd_06_is_read() -> None:
+    text = header("x _ y _ z", "4 4 4 4 4", "F F F F F", "1 1 1 1 1", width=1) + b"1 0 2 0 3\n"
+    np.testing.assert_array_equal(parse_pcd(text), [[1, 2, 3]])
+    v06 = b"VERSION .6\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\n4 5 6\n"
+    np.testing.assert_array_equal(parse_pcd(v06), [[1, 2, 3], [4, 5, 6]])
+
+
+def test_corrupt_compressed_block_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "c.pcd"
+    write_pcd(path, np.tile(np.arange(30, dtype=np.float32).reshape(10, 3), (50, 1)), "binary_compressed")
+    data = bytearray(path.read_bytes())
+    start = data.index(b"DATA binary_compressed\n") + len(b"DATA binary_compressed\n") + 8
+    data[start : start + 64] = b"\xff" * 64
+    with pytest.raises(PcdFormatError, match="corrupt binary_compressed data: the LZF block") as info:
+        parse_pcd(bytes(data))
+    assert "NoneType" not in str(info.value)
+
+
+def test_non_regular_files_refused() -> None:
+    with pytest.raises(PcdFormatError, match="not a regular file"):
+        read_pcd("/dev/zero")

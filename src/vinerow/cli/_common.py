@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import os
+import re
 import stat
 import sys
 import tempfile
@@ -194,6 +195,16 @@ def check_choice(value: str | None, known: Iterable[str], what: str, flag: str) 
     names = tuple(known)
     if value is not None and value not in names:
         raise InputError(f"{flag}: unknown {what} {value!r}; known: {', '.join(names)}")
+
+
+# argparse takes "-0.5" for a number but "-1e-1" for an option name; a plain decimal with an exponent is a number too.
+_NEGATIVE_NUMBER = re.compile(r"^-(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$")
+
+
+def accept_negative_numbers(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Let option values such as ``--crop-y -1e-1 0.3`` be numbers, not unknown option names."""
+    parser._negative_number_matcher = _NEGATIVE_NUMBER  # type: ignore[attr-defined]  # argparse's own hook
+    return parser
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -28,10 +28,11 @@ from typing import Any
 
 import numpy as np
 
-from vinerow.cli._common import finite_float, nonnegative_int, positive_float, print_json
+from vinerow.cli._common import accept_negative_numbers, finite_float, nonnegative_int, positive_float, print_json
 from vinerow.errors import ConfigError, VinerowError
 from vinerow.io.pcd import read_pcd
 from vinerow.perception.crop import CropBox
+from vinerow.perception.degenerate import check_plane_support
 from vinerow.perception.plane import PlaneConfig, fit_plane, warm_up
 
 EPILOG = """\
@@ -43,7 +44,9 @@ examples:
   vinerow plane ../shared/data/*.pcd --json      # several files: {"files": [...], "failed": k}
 
 --json (one file): {"normal": [nx, ny, nz], "offset": d, "inliers": n, "points": m, "ms": t}.
-Exit status: 0 plane found, 2 bad input (unreadable or garbled file, bad option, no plane)."""
+Exit status: 0 plane found, 2 bad input (unreadable or garbled file, bad option, no plane, points along
+a line: no unique plane).  Limits (docs/reliability.md): a regular file of at most 4 GiB, 50 million
+points, 256 fields, 4096 values a point, 2 GiB of point data."""
 
 
 def register(subparsers: Any) -> None:
@@ -58,6 +61,7 @@ def register(subparsers: Any) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    accept_negative_numbers(p)
     p.add_argument("file", metavar="FILE.pcd", help="point cloud file (organized or not)")
     p.add_argument("more_files", nargs="*", metavar="FILE.pcd",
                    help="more files, fitted one after another with the same options")
@@ -108,6 +112,7 @@ def fit_file(path: str, config: PlaneConfig, seed: int) -> dict[str, Any]:
     start = time.perf_counter()
     plane = fit_plane(points, config, rng)
     ms = (time.perf_counter() - start) * 1e3
+    check_plane_support(points, plane, config.threshold_m, config.crop)
     return {
         "normal": [float(v) for v in plane.normal],
         "offset": plane.offset_m,

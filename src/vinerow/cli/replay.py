@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from vinerow.cli._common import (
+    accept_negative_numbers,
     check_out_dir,
     ensure_out_dir,
     finite_float,
@@ -42,6 +43,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("replay", help="run the pipeline over a recorded ROS 1/ROS 2 bag",
                               description=DESCRIPTION, epilog=EPILOG,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
+    accept_negative_numbers(p)
     p.add_argument("bag", type=Path, metavar="BAG", help=".bag, .db3, .mcap or a ROS 2 bag folder")
     p.add_argument("--topic", metavar="T", default=None,
                    help="PointCloud2 topic (default: /LatCam/depth/color/points, or the only cloud topic)")

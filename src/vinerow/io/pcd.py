@@ -18,6 +18,10 @@ that a bad file gives one clear typed error instead of a wrong cloud:
 from __future__ import annotations
 
 import io
+import math
+import os
+import re
+import stat
 import struct
 from pathlib import Path
 from typing import Any, cast
@@ -56,40 +60,103 @@ def _split_header(data: bytes, name: str) -> tuple[list[str], bytes]:
     raise PcdFormatError(f"{name}: no DATA line: not a PCD file, or its header is truncated")
 
 
-def _parse_header(lines: list[str], name: str) -> MetaData:
-    keys = [line.split()[0].upper() for line in lines]
+# Limits checked before anything is allocated (docs/reliability.md): a RealSense D435 frame is
+# 640 x 480 = 307,200 points of 4 fields; PCL's largest stock descriptor (SHOT1344) has 1,353 values a point.
+MAX_PCD_POINTS = 50_000_000
+MAX_PCD_FIELDS = 256
+MAX_PCD_VALUES_PER_POINT = 4096  # the sum of COUNT
+MAX_PCD_DATA_BYTES = 2 << 30  # POINTS x bytes per point, uncompressed
+MAX_PCD_FILE_BYTES = 4 << 30
+_VERSIONS = (".5", "0.5", ".6", "0.6", ".7", "0.7")  # PCL writes 0.7 and reads the older ones
+_SIZES = {"F": (4, 8), "U": (1, 2, 4, 8), "I": (1, 2, 4, 8)}
+_WHOLE = re.compile(r"[0-9]+")
+_REAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+def _header_values(lines: list[str], name: str) -> dict[str, list[str]]:
+    values: dict[str, list[str]] = {}
+    for line in lines:
+        key, *rest = line.split()
+        key = key.upper()
+        if key in values:
+            raise PcdFormatError(f"{name}: invalid PCD header: {key} appears twice")
+        values[key] = rest
     for required in ("FIELDS", "SIZE", "TYPE", "WIDTH", "POINTS", "DATA"):
-        if required not in keys:
+        if required not in values:
             raise PcdFormatError(f"{name}: PCD header has no {required} line")
-    encoding = lines[keys.index("DATA")].split()
-    if len(encoding) < 2 or encoding[1].lower() not in _ENCODINGS:
-        got = encoding[1] if len(encoding) > 1 else ""
+    return values
+
+
+def _whole(values: dict[str, list[str]], key: str, name: str, default: int | None = None) -> list[int]:
+    """The whole numbers of a header line; one line naming the key and the bad value otherwise."""
+    if key not in values and default is not None:
+        return [default]
+    out = []
+    for v in values[key]:
+        if not _WHOLE.fullmatch(v) or len(v) > 18:
+            raise PcdFormatError(f"{name}: invalid PCD header: {key} {v!r} is not a whole number >= 0")
+        out.append(int(v))
+    if not out:
+        raise PcdFormatError(f"{name}: invalid PCD header: {key} has no value")
+    return out
+
+
+def _check_limit(value: int, limit: int, what: str, name: str) -> None:
+    if value > limit:
+        raise PcdFormatError(f"{name}: {what} {value} is over the limit of {limit} (vinerow.io.pcd)")
+
+
+def _parse_header(lines: list[str], name: str) -> MetaData:
+    """The header as pypcd4's MetaData, checked field by field (every error names the header key)."""
+    values = _header_values(lines, name)
+    encoding = values["DATA"]
+    if not encoding or encoding[0].lower() not in _ENCODINGS:
+        got = encoding[0] if encoding else ""
         raise PcdFormatError(f"{name}: unknown PCD DATA encoding {got!r} (ascii, binary, binary_compressed)")
-    if "COUNT" not in keys:  # optional in PCD 0.6: one value per field
-        n_fields = len(lines[keys.index("FIELDS")].split()) - 1
-        lines = [*lines[:-1], "COUNT " + " ".join(["1"] * n_fields), lines[-1]]
-    try:
-        meta = MetaData.parse_header(lines)
-    except Exception as exc:  # pydantic validation or int() of a garbled number
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise PcdFormatError(f"{name}: invalid PCD header ({first})") from None
-    n = len(meta.fields)
-    if not (len(meta.size) == len(meta.type) == len(meta.count) == n):
+    version = values.get("VERSION", ["0.7"])
+    if len(version) != 1 or version[0] not in _VERSIONS:
+        raise PcdFormatError(f"{name}: invalid PCD header: VERSION {' '.join(version)!r} is not a PCD version "
+                             f"({', '.join(_VERSIONS)})")
+    fields = values["FIELDS"]
+    _check_limit(len(fields), MAX_PCD_FIELDS, "PCD FIELDS count", name)
+    named = [f for f in fields if f != "_"]  # "_" is PCL's padding field, and may repeat
+    dup = sorted({f for f in named if named.count(f) > 1})
+    if dup:
+        raise PcdFormatError(f"{name}: invalid PCD header: FIELDS names {', '.join(dup)} more than once")
+    n = len(fields)
+    size = _whole(values, "SIZE", name)
+    types = [t.upper() for t in values["TYPE"]]
+    count = _whole(values, "COUNT", name) if "COUNT" in values else [1] * n  # COUNT is optional (PCD 0.6)
+    if not (len(size) == len(types) == len(count) == n):
+        raise PcdFormatError(f"{name}: PCD header lists {n} fields but {len(size)} sizes, {len(types)} types "
+                             f"and {len(count)} counts")
+    for f, t, sz, c in zip(fields, types, size, count, strict=True):
+        if t not in _SIZES:
+            raise PcdFormatError(f"{name}: invalid PCD header: TYPE {t!r} of field {f} is not F, U or I")
+        if sz not in _SIZES[t]:
+            raise PcdFormatError(f"{name}: unsupported PCD field type/size {t}{sz} of field {f} "
+                                 f"({t} takes SIZE {' or '.join(map(str, _SIZES[t]))})")
+        if c < 1:
+            raise PcdFormatError(f"{name}: invalid PCD header: COUNT {c} of field {f} must be >= 1")
+    _check_limit(sum(count), MAX_PCD_VALUES_PER_POINT, "PCD values per point (the sum of COUNT)", name)
+    (width,), (height,), (points,) = (_whole(values, k, name, d)[:1] for k, d in
+                                      (("WIDTH", None), ("HEIGHT", 1), ("POINTS", None)))
+    _check_limit(points, MAX_PCD_POINTS, "PCD POINTS", name)
+    if width * height != points:
         raise PcdFormatError(
-            f"{name}: PCD header lists {n} fields but {len(meta.size)} sizes, {len(meta.type)} types "
-            f"and {len(meta.count)} counts"
+            f"{name}: PCD header lies about the point count: WIDTH {width} x HEIGHT {height} "
+            f"= {width * height}, but POINTS {points}"
         )
-    try:
-        meta.build_dtype()
-    except KeyError:
-        pairs = list(zip(meta.type, meta.size, strict=False))
-        raise PcdFormatError(f"{name}: unsupported PCD field type/size {pairs}") from None
-    if meta.width * meta.height != meta.points:
-        raise PcdFormatError(
-            f"{name}: PCD header lies about the point count: WIDTH {meta.width} x HEIGHT {meta.height} "
-            f"= {meta.width * meta.height}, but POINTS {meta.points}"
-        )
-    return meta
+    point_bytes = sum(sz * c for sz, c in zip(size, count, strict=True))
+    _check_limit(points * point_bytes, MAX_PCD_DATA_BYTES, "PCD data size in bytes (POINTS x point size)", name)
+    viewpoint = tuple(values.get("VIEWPOINT", ["0", "0", "0", "1", "0", "0", "0"]))
+    if len(viewpoint) != 7 or not all(_REAL.fullmatch(v) and math.isfinite(float(v)) for v in viewpoint):
+        raise PcdFormatError(f"{name}: invalid PCD header: VIEWPOINT {' '.join(viewpoint)!r} must be 7 finite "
+                             "numbers (tx ty tz qw qx qy qz)")
+    padded = tuple(f if f != "_" else f"_pad{i}" for i, f in enumerate(fields))
+    return MetaData(fields=padded, size=tuple(size), type=tuple(types), count=tuple(count),  # type: ignore[arg-type]
+                    points=points, width=width, height=height, version="0.7",
+                    viewpoint=tuple(float(v) for v in viewpoint), data=_ENCODINGS[encoding[0].lower()])
 
 
 def _check_body(meta: MetaData, body: bytes, name: str) -> None:
@@ -151,7 +218,7 @@ def parse_pcd(data: bytes, name: str = "<bytes>") -> Float32Array:
         return cloud
     try:
         fp = io.BytesIO(data[header_len:])
-        pc = PointCloud(meta, _parse_body(fp, meta))
+        pc = PointCloud(meta, _parse_body(fp, meta, name))
         records = pc.pc_data
     except PcdFormatError:
         raise
@@ -168,24 +235,54 @@ def parse_pcd(data: bytes, name: str = "<bytes>") -> Float32Array:
     return out
 
 
-def _parse_body(fp: io.BytesIO, meta: MetaData) -> NDArray[np.void]:
-    """The records after the header, with pypcd4's decoder (ascii through numpy, lzf for compressed)."""
-    records: NDArray[np.void] = _parse_pc_data(cast(Any, fp), meta)
-    return records
+def _parse_body(fp: io.BytesIO, meta: MetaData, name: str = "<bytes>") -> NDArray[np.void]:
+    """The records after the header: ascii and binary with pypcd4's decoder, binary_compressed here.
+
+    pypcd4 hands a corrupt LZF block on as ``None`` (a TypeError further on); here it is one clear error.
+    """
+    if meta.data != Encoding.BINARY_COMPRESSED:
+        records: NDArray[np.void] = _parse_pc_data(cast(Any, fp), meta)
+        return records
+    import lzf
+
+    dtype = meta.build_dtype()
+    compressed, uncompressed = struct.unpack("<II", fp.read(8))
+    try:
+        block = lzf.decompress(fp.read(compressed), uncompressed)
+    except ValueError:  # "error in compressed data"
+        block = None
+    if block is None or len(block) != uncompressed:
+        raise PcdFormatError(f"{name}: corrupt binary_compressed data: the LZF block does not unpack to the "
+                             f"{uncompressed} bytes its size word promises")
+    out = np.zeros(meta.points, dtype=dtype)
+    offset = 0
+    for field in dtype.names or ():  # binary_compressed stores the data field by field
+        dt = dtype[field]
+        nbytes = dt.itemsize * meta.points
+        out[field] = np.frombuffer(block[offset:offset + nbytes], dtype=dt)
+        offset += nbytes
+    return out
 
 
 def read_pcd(path: str | Path) -> Float32Array:
     """The x, y, z of a PCD file as float32: ``(H, W, 3)`` if organized (HEIGHT > 1), else ``(N, 3)``.
 
-    Raises :class:`~vinerow.errors.PcdFormatError` for an unreadable,
-    truncated or inconsistent file and :class:`~vinerow.errors.InvalidCloud`
-    when it has no x/y/z fields.
+    Only a regular file of at most :data:`MAX_PCD_FILE_BYTES` is read (a device such as /dev/zero
+    or a FIFO is refused).  Raises :class:`~vinerow.errors.PcdFormatError` for an unreadable,
+    truncated or inconsistent file and :class:`~vinerow.errors.InvalidCloud` when it has no
+    x/y/z fields.
     """
     p = Path(path)
     try:
-        data = p.read_bytes()
+        with p.open("rb") as fh:
+            info = os.fstat(fh.fileno())
+            if not stat.S_ISREG(info.st_mode):
+                raise PcdFormatError(f"{p}: cannot read (not a regular file: a device, FIFO or folder)")
+            _check_limit(info.st_size, MAX_PCD_FILE_BYTES, "PCD file size in bytes", str(p))
+            data = fh.read(MAX_PCD_FILE_BYTES + 1)
     except OSError as exc:
         raise PcdFormatError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    _check_limit(len(data), MAX_PCD_FILE_BYTES, "PCD file size in bytes", str(p))
     return parse_pcd(data, str(p))
 
 
