@@ -154,7 +154,8 @@ def test_negative_numbers_with_exponents_are_option_values(capsys: pytest.Captur
     path, _, _ = wall_pcd
     a = run_json(capsys, str(path), "--crop-y", "-1e-1", "0.3")
     b = run_json(capsys, str(path), "--crop-y", "-0.1", "0.3")
-    assert a["points"] == b["points"] and a["normal"] == b["normal"]
+    assert a["points"] == b["points"]
+    assert a["normal"] == b["normal"]
 
 
 def test_collinear_cloud_is_not_a_plane(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
@@ -164,7 +165,8 @@ def test_collinear_cloud_is_not_a_plane(capsys: pytest.CaptureFixture[str], tmp_
     write_pcd(tmp_path / "line.pcd", line)
     assert main(["plane", str(tmp_path / "line.pcd")]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "along a line" in err
+    assert len(err.splitlines()) == 1
+    assert "along a line" in err
 
 
 def test_a_bad_file_never_stops_the_others(capsys: pytest.CaptureFixture[str], tmp_path: Path, wall_pcd) -> None:
@@ -175,6 +177,8 @@ def test_a_bad_file_never_stops_the_others(capsys: pytest.CaptureFixture[str], t
     assert main(["plane", str(dup), "/dev/zero", str(path), "--json"]) == 2
     cap = capsys.readouterr()
     out = json.loads(cap.out)
-    assert out["failed"] == 2 and out["files"][2]["inliers"] > 0
-    assert "more than once" in out["files"][0]["error"] and "not a regular file" in out["files"][1]["error"]
+    assert out["failed"] == 2
+    assert out["files"][2]["inliers"] > 0
+    assert "more than once" in out["files"][0]["error"]
+    assert "not a regular file" in out["files"][1]["error"]
     assert "Traceback" not in cap.err

@@ -156,7 +156,7 @@ def _parse_header(lines: list[str], name: str) -> MetaData:
     padded = tuple(f if f != "_" else f"_pad{i}" for i, f in enumerate(fields))
     return MetaData(fields=padded, size=tuple(size), type=tuple(types), count=tuple(count),  # type: ignore[arg-type]
                     points=points, width=width, height=height, version="0.7",
-                    viewpoint=tuple(float(v) for v in viewpoint), data=_ENCODINGS[encoding[0].lower()])
+                    viewpoint=cast(Any, tuple(float(v) for v in viewpoint)), data=_ENCODINGS[encoding[0].lower()])
 
 
 def _check_body(meta: MetaData, body: bytes, name: str) -> None:
@@ -243,7 +243,7 @@ def _parse_body(fp: io.BytesIO, meta: MetaData, name: str = "<bytes>") -> NDArra
     if meta.data != Encoding.BINARY_COMPRESSED:
         records: NDArray[np.void] = _parse_pc_data(cast(Any, fp), meta)
         return records
-    import lzf
+    import lzf  # type: ignore[import-not-found]  # python-lzf, pypcd4's dependency, has no stubs
 
     dtype = meta.build_dtype()
     compressed, uncompressed = struct.unpack("<II", fp.read(8))
