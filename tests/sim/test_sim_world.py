@@ -19,6 +19,8 @@ from vinerow.sim.world import (
     World,
     block_spec,
     load_world,
+    polyline_self_crosses,
+    polylines_cross,
     spec_from_dict,
     spec_to_dict,
     world_to_json,
@@ -206,3 +208,71 @@ def test_binary_world_file_is_refused(tmp_path: Path) -> None:
     path.write_bytes(bytes(range(256)) * 4)
     with pytest.raises(InvalidWorld, match="not a text"):
         load_world(path)
+
+
+# ---- reliability: nonsense refused in one line, limits checked before the work, loading near-linear ----------
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (lambda d: d.__setitem__("version", True), "version"),
+        (lambda d: d["rows"][0].__setitem__("centerline", [[0, 0], [30, 0], [10, 0]]), "turns back at point 1"),
+        (lambda d: d["rows"][0].__setitem__("centerline", [[0, 0], [1e300, 0]]), "coordinate of 1e\\+300 is over"),
+        (lambda d: d["rows"][0].__setitem__("centerline", [[0, 0], [2e4, 0]]), "row length"),
+        (lambda d: d["canopy"].__setitem__("station_m", 1e-9), "canopy.station_m 1e-09 is under the limit"),
+        (lambda d: d["posts"].__setitem__("vine_spacing_m", 1e-9), "posts and trunks"),
+        (lambda d: d["posts"].__setitem__("spacing_m", 1e-9), "posts and trunks"),
+        (lambda d: d.__setitem__("rows", [{"centerline": [[0, 0], [1, 0]]}] * 2000), "number of rows 2000"),
+        (lambda d: d["rows"][0].__setitem__("centerline", [[0.01 * i, 0] for i in range(200_001)]),
+         "number of points 200001"),
+    ],
+)
+def test_nonsense_and_limits_refused(change: Any, match: str) -> None:
+    d = _good()
+    change(d)
+    with pytest.raises(InvalidWorld, match=match):
+        spec_from_dict(d)
+
+
+def test_deep_nesting_and_devices_refused(tmp_path: Path) -> None:
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000)
+    with pytest.raises(InvalidWorld, match="nested too deeply"):
+        load_world(deep)
+    with pytest.raises(InvalidWorld, match="not a regular file"):
+        load_world("/dev/zero")
+
+
+def test_a_right_angle_corner_is_still_a_row() -> None:
+    d = _good()
+    d["rows"] = [{"name": "L", "centerline": [[0, 0], [20, 0], [20, 20]]}]
+    d["follow"] = {"row": 0, "face": "left", "distance_m": 0.6}
+    assert len(spec_from_dict(d).rows) == 1
+
+
+def test_close_rows_still_checked_and_many_vertices_validate() -> None:
+    d = _good()
+    d["rows"][1]["centerline"] = [[0, 0.3], [30, 0.3]]
+    with pytest.raises(InvalidWorld, match=r"rows\[0\] and rows\[1\] are 0.30 m apart"):
+        spec_from_dict(d)
+    x = np.linspace(0.0, 300.0, 50_000)  # a long wavy row: the crossing check is a sweep, not all pairs
+    d = _good()
+    d["rows"] = [{"name": "w", "centerline": np.column_stack([x, 0.3 * np.sin(x / 7.0)]).tolist()}]
+    d["follow"] = {"row": 0, "face": "left", "distance_m": 0.6}
+    assert len(spec_from_dict(d).rows[0].centerline) == 50_000
+
+
+@given(st.lists(st.tuples(st.integers(-12, 12), st.integers(-12, 12)), min_size=2, max_size=12))
+@settings(max_examples=60, deadline=None)
+def test_sweep_crossing_matches_all_pairs(points: list[tuple[int, int]]) -> None:
+    from vinerow.sim.world import _seg_intersect
+
+    # points on a 0.5 m grid: the orientation products are exact, so touching is touching for both checks
+    pts = 0.5 * np.asarray(points, dtype=np.float64)
+    n = len(pts) - 1
+    brute = any(_seg_intersect(pts[i], pts[i + 1], pts[j], pts[j + 1]) for i in range(n) for j in range(i + 2, n))
+    assert polyline_self_crosses(pts) == brute
+    half = len(pts) // 2
+    a, b = pts[: half + 1], pts[half:] + 0.25
+    brute_ab = any(_seg_intersect(a[i], a[i + 1], b[j], b[j + 1]) for i in range(len(a) - 1) for j in range(len(b) - 1))
+    assert polylines_cross(a, b) == brute_ab

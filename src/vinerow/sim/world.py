@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import stat
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -121,21 +123,16 @@ def _seg_intersect(p1: FloatArray, p2: FloatArray, q1: FloatArray, q2: FloatArra
 
 
 def polyline_self_crosses(points: FloatArray) -> bool:
-    """True if two non-adjacent segments of the polyline intersect."""
-    n = len(points) - 1
-    for i in range(n):
-        for j in range(i + 2, n):
-            if _seg_intersect(points[i], points[i + 1], points[j], points[j + 1]):
-                return True
-    return False
+    """True if two non-adjacent segments of the polyline intersect (sweep-ordered: near-linear for a row)."""
+    from vinerow.sim._world_checks import self_crosses
+
+    return len(points) > 3 and self_crosses(points)
 
 
 def polylines_cross(a: FloatArray, b: FloatArray) -> bool:
-    for i in range(len(a) - 1):
-        for j in range(len(b) - 1):
-            if _seg_intersect(a[i], a[i + 1], b[j], b[j + 1]):
-                return True
-    return False
+    from vinerow.sim._world_checks import cross
+
+    return cross(a, b)
 
 
 def _point_polyline_distance(p: FloatArray, line: FloatArray) -> FloatArray:
@@ -354,6 +351,69 @@ def _make_texture(spec: WorldSpec, n_faces: int) -> tuple[NDArray[np.float32], f
 
 # --- validation ---------------------------------------------------------------------------------
 
+# Limits where the work multiplies (docs/world-format.md, docs/reliability.md); each is checked before anything
+# is built and refused in one line naming it.  A vineyard block is some 10 to 100 rows of 50 to 300 m.
+MAX_WORLD_FILE_BYTES = 64 << 20
+MAX_ROWS = 1000
+MAX_VERTICES = 100_000  # per centreline, and per soil polygon
+MAX_SOIL_REGIONS = 1000
+MAX_COORD_M = 1e5  # |x|, |y| of every point: 100 km from the origin
+MAX_ROW_LENGTH_M = 10_000.0
+MIN_STATION_M = 0.005
+MAX_STATIONS = 2_000_000  # stations of all rows (each is a point on two faces)
+MAX_POSTS = 1_000_000  # posts and vine trunks of all rows
+MAX_TURN_DEG = 90.0  # a row turns at most this much at a vertex: more is a centreline folding back on itself
+
+
+def _check_limit(value: float, limit: float, what: str) -> None:
+    if value > limit:
+        raise InvalidWorld(f"{what} {value:g} is over the limit of {limit:g} (docs/world-format.md)")
+
+
+def _check_points(pts: FloatArray, where: str) -> None:
+    if not np.all(np.isfinite(pts)):
+        raise InvalidWorld(f"{where} must hold finite numbers")
+    _check_limit(float(np.max(np.abs(pts))), MAX_COORD_M, f"{where}: a coordinate of")
+
+
+def _check_folds(pts: FloatArray, where: str) -> None:
+    """Refuse a vertex where the centreline turns by more than MAX_TURN_DEG (it folds back on itself)."""
+    d = np.diff(pts, axis=0)
+    if len(d) < 2:
+        return
+    dot = np.sum(d[1:] * d[:-1], axis=1)
+    norm = np.hypot(d[1:, 0], d[1:, 1]) * np.hypot(d[:-1, 0], d[:-1, 1])
+    bad = np.flatnonzero(dot < norm * math.cos(math.radians(MAX_TURN_DEG)) - 1e-12 * norm)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise InvalidWorld(f"{where} turns back at point {i} {pts[i].tolist()} (a turn of "
+                           f"more than {MAX_TURN_DEG:g} deg at one vertex: the row would fold onto itself)")
+
+
+def _check_work(spec: WorldSpec, lengths: list[float]) -> None:
+    """Refuse a world whose stations or posts would exceed the limits (before anything is allocated)."""
+    c, p = spec.canopy, spec.posts
+    stations = sum(length / c.station_m + 1 for length in lengths)
+    _check_limit(stations, MAX_STATIONS, f"stations (row length / canopy.station_m {c.station_m:g} m), in all, of")
+    posts = sum(length / p.spacing_m + 1 + (length / p.vine_spacing_m if p.vine_spacing_m > 0 else 0)
+                for length in lengths)
+    _check_limit(posts, MAX_POSTS, "posts and trunks (row length / posts.spacing_m and posts.vine_spacing_m), "
+                 "in all, of")
+
+
+def _close_row_pairs(lines: list[FloatArray], margin_m: float) -> list[tuple[int, int]]:
+    """Pairs of rows whose bounding boxes, grown by ``margin_m``, overlap (a sweep along x: no all-pairs loop)."""
+    boxes = np.array([[ln[:, 0].min(), ln[:, 0].max(), ln[:, 1].min(), ln[:, 1].max()] for ln in lines])
+    order = np.argsort(boxes[:, 0], kind="stable")
+    pairs = []
+    for k, a in enumerate(order.tolist()):
+        for b in order[k + 1:].tolist():
+            if boxes[b, 0] - margin_m > boxes[a, 1] + margin_m:
+                break
+            if boxes[b, 2] - margin_m <= boxes[a, 3] + margin_m and boxes[a, 2] - margin_m <= boxes[b, 3] + margin_m:
+                pairs.append((min(a, b), max(a, b)))
+    return sorted(pairs)
+
 
 def _known_soil(name: str) -> bool:
     if name == FIRM:
@@ -387,6 +447,8 @@ def validate_spec(spec: WorldSpec) -> None:
     """Raise :class:`InvalidWorld` naming the field if the world is impossible."""
     if not spec.rows:
         raise InvalidWorld("rows: a world needs at least one row")
+    _check_limit(len(spec.rows), MAX_ROWS, "rows: the number of rows")
+    _check_limit(len(spec.soil_regions), MAX_SOIL_REGIONS, "soil_regions: the number of regions")
     c = spec.canopy
     _check_range(c.thickness_m, "canopy.thickness_m")
     if c.thickness_m[0] <= 0:
@@ -400,6 +462,8 @@ def validate_spec(spec: WorldSpec) -> None:
         raise InvalidWorld(f"canopy.porosity must be in [0, 1), got {c.porosity!r}")
     _check_pos(c.relief_m, "canopy.relief_m", allow_zero=True)
     _check_pos(c.station_m, "canopy.station_m")
+    if c.station_m < MIN_STATION_M:
+        raise InvalidWorld(f"canopy.station_m {c.station_m:g} is under the limit of {MIN_STATION_M:g} m")
     p = spec.posts
     _check_pos(p.spacing_m, "posts.spacing_m")
     _check_pos(p.radius_m, "posts.radius_m")
@@ -412,22 +476,27 @@ def validate_spec(spec: WorldSpec) -> None:
     for i, region in enumerate(spec.soil_regions):
         if not _known_soil(region.soil):
             raise InvalidWorld(f"soil_regions[{i}].soil: unknown soil name {region.soil!r}")
+        _check_limit(len(region.polygon), MAX_VERTICES, f"soil_regions[{i}].polygon: the number of points")
         poly = np.asarray(region.polygon, dtype=np.float64)
         if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3 or not np.all(np.isfinite(poly)):
             raise InvalidWorld(f"soil_regions[{i}].polygon must be at least three finite [x, y] points")
+        _check_points(poly, f"soil_regions[{i}].polygon")
     lines = []
+    lengths = []
     for r, row in enumerate(spec.rows):
         pts = np.asarray(row.centerline, dtype=np.float64)
         where = f"rows[{r}].centerline"
+        _check_limit(len(row.centerline), MAX_VERTICES, f"{where}: the number of points")
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
             raise InvalidWorld(f"{where} must be a list of at least two [x, y] points")
-        if not np.all(np.isfinite(pts)):
-            raise InvalidWorld(f"{where} must hold finite numbers")
+        _check_points(pts, where)
         seg = np.hypot(*np.diff(pts, axis=0).T)
         if np.any(seg <= 1e-9):
             raise InvalidWorld(f"{where} has repeated consecutive points")
+        _check_limit(float(seg.sum()), MAX_ROW_LENGTH_M, f"{where}: the row length (m)")
         if polyline_self_crosses(pts):
             raise InvalidWorld(f"{where} crosses itself")
+        _check_folds(pts, where)
         length = float(seg.sum())
         if length < 2 * c.station_m:
             raise InvalidWorld(f"{where} is too short ({length:.3f} m)")
@@ -436,14 +505,16 @@ def validate_spec(spec: WorldSpec) -> None:
                 raise InvalidWorld(f"rows[{r}].gaps[{g}] must be 0 <= start < end <= row length {length:.2f}, "
                                    f"got {[g0, g1]!r}")
         lines.append(pts)
-    for a in range(len(lines)):
-        for b in range(a + 1, len(lines)):
-            if polylines_cross(lines[a], lines[b]):
-                raise InvalidWorld(f"rows[{a}].centerline and rows[{b}].centerline cross")
-            gap = _min_distance(lines[a], lines[b])
-            if gap < c.thickness_m[1]:
-                raise InvalidWorld(f"rows[{a}] and rows[{b}] are {gap:.2f} m apart, less than the canopy thickness "
-                                   f"(canopy.thickness_m max {c.thickness_m[1]:g} m): their canopies would overlap")
+        lengths.append(length)
+    _check_work(spec, lengths)
+    # rows farther apart than the canopy thickness cannot cross or overlap: only close pairs are measured
+    for a, b in _close_row_pairs(lines, c.thickness_m[1]):
+        if polylines_cross(lines[a], lines[b]):
+            raise InvalidWorld(f"rows[{a}].centerline and rows[{b}].centerline cross")
+        gap = _min_distance(lines[a], lines[b])
+        if gap < c.thickness_m[1]:
+            raise InvalidWorld(f"rows[{a}] and rows[{b}] are {gap:.2f} m apart, less than the canopy thickness "
+                               f"(canopy.thickness_m max {c.thickness_m[1]:g} m): their canopies would overlap")
     f = spec.follow
     if not 0 <= f.row < len(spec.rows):
         raise InvalidWorld(f"follow.row must index a row (0..{len(spec.rows) - 1}), got {f.row!r}")
@@ -480,6 +551,7 @@ def _pair(value: Any, name: str) -> tuple[float, float]:
 def _points(value: Any, name: str) -> tuple[tuple[float, float], ...]:
     if not isinstance(value, Sequence) or isinstance(value, str):
         raise InvalidWorld(f"{name} must be a list of [x, y] points")
+    _check_limit(len(value), MAX_VERTICES, f"{name}: the number of points")
     out = []
     for i, p in enumerate(value):
         if not isinstance(p, Sequence) or isinstance(p, str) or len(p) != 2:
@@ -503,7 +575,7 @@ def spec_from_dict(obj: Any) -> WorldSpec:
     if fmt != FORMAT_NAME:
         raise InvalidWorld(f"format must be {FORMAT_NAME!r}, got {fmt!r}")
     version = _get(obj, "version", "")
-    if version != FORMAT_VERSION:
+    if isinstance(version, bool) or version != FORMAT_VERSION:
         raise InvalidWorld(f"version: unsupported world format version {version!r} (expected {FORMAT_VERSION})")
     seed = _get(obj, "seed", "")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -511,6 +583,7 @@ def spec_from_dict(obj: Any) -> WorldSpec:
     rows_raw = _get(obj, "rows", "")
     if not isinstance(rows_raw, list):
         raise InvalidWorld("rows must be a list of row objects")
+    _check_limit(len(rows_raw), MAX_ROWS, "rows: the number of rows")
     rows = []
     for r, row in enumerate(rows_raw):
         where = f"rows[{r}]."
@@ -653,15 +726,23 @@ def load_world(path: str | Path) -> World:
     """Read, validate and build a world file (JSON)."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        with p.open("rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise InvalidWorld(f"cannot read world file {p}: not a regular file")
+            data = fh.read(MAX_WORLD_FILE_BYTES + 1)
     except OSError as exc:
         raise InvalidWorld(f"cannot read world file {p}: {exc.strerror}") from None
+    _check_limit(len(data), MAX_WORLD_FILE_BYTES, f"{p}: the file size in bytes")
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise InvalidWorld(f"{p} is not a world file: not a text (JSON) file") from None
     try:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InvalidWorld(f"{p} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+    except RecursionError:
+        raise InvalidWorld(f"{p} is not a world file: JSON nested too deeply") from None
     return World.from_spec(spec_from_dict(obj))
 
 
