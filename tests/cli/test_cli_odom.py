@@ -108,3 +108,63 @@ def test_odom_unwritable_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     log.write_text("stamp,RL,RR,FR,FL,mode,steer\n0,0,0,0,0,2wd,0\n1,10,10,10,10,2wd,0\n")
     assert main(["odom", str(log), "--plot", str(tmp_path / "no" / "dir" / "p.png")]) == 2
     assert "plot" in capsys.readouterr().err
+
+
+def _straight_log(path: Path, n: int = 100, outlier: str | None = None) -> None:
+    rows = [f"{outlier if outlier and i == n // 2 else f'{0.1 * i:.3f}'},{40 * i},{40 * i},{40 * i},{40 * i},2wd,0"
+            for i in range(n)]
+    path.write_text("\n".join([",".join(CSV_HEADER), *rows]) + "\n")
+
+
+@pytest.mark.parametrize("outlier", ["1e308", "1_000", "1e11"])
+def test_one_absurd_stamp_is_one_skipped_line(tmp_path: Path, capsys: pytest.CaptureFixture[str], outlier: str) -> None:
+    log = tmp_path / "enc.csv"
+    _straight_log(log, outlier=outlier)
+    assert main(["odom", str(log), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["skipped"] == 1
+    assert out["used_fraction"] == pytest.approx(0.99)
+    assert out["x"] == pytest.approx(99 * 40 * 2 * math.pi * 0.13 / 4096, rel=1e-3)
+
+
+def test_mostly_unusable_log_exits_2_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "enc.csv"
+    _straight_log(log, 200)
+    lines = log.read_text().splitlines()
+    log.write_text("\n".join(lines[:2] + [ln.replace("2wd", "zzz") for ln in lines[2:]]) + "\n")
+    assert main(["odom", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+    assert "no usable log" in err
+    _straight_log(log, 10)
+    with pytest.raises(SystemExit) as info:
+        main(["odom", str(log), "--min-used", "1.5"])
+    assert info.value.code == 2
+    assert "--min-used" in capsys.readouterr().err
+
+
+def test_plot_on_a_full_disk_exits_1_and_leaves_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    import errno
+
+    import matplotlib.figure
+
+    log = tmp_path / "enc.csv"
+    _straight_log(log)
+
+    def full(self: object, fname: object, **_: object) -> None:
+        Path(str(fname)).write_bytes(b"\x89PNG")  # a partial file, then the disk is full
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", full)
+    assert main(["odom", str(log), "--plot", str(tmp_path / "path.png")]) == 1
+    err = capsys.readouterr().err
+    assert "No space left on device" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["enc.csv"]
+
+
+def test_devices_are_not_logs(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:  # refused by the argument type, before anything is read
+        main(["odom", "/dev/zero"])
+    assert info.value.code == 2
+    assert "not a regular file" in capsys.readouterr().err

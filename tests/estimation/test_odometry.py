@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -328,3 +329,87 @@ def test_slip_makes_wheel_odometry_over_read() -> None:
         robot.step(DriveCommand(M.TWO_WD, 0.5), 0.05, lambda x, y: "soil")  # type: ignore[arg-type,return-value]
         odo.update(robot.encoder_reading())
     assert odo.pose.x_m == pytest.approx(robot.state.pose.x_m / 0.8, rel=1e-3)
+
+
+# ------------------------------------------------------------ reliability of the log path
+from vinerow.estimation.odometry import odometry_from_bytes  # noqa: E402
+
+HEADER = "stamp,RL,RR,FR,FL,mode,steer"
+
+
+def _log(n: int, stamp: Any = None) -> list[str]:
+    lines = [HEADER]
+    for i in range(n):
+        t = f"{0.1 * i:.6f}" if stamp is None or i != n // 2 else stamp
+        lines.append(f"{t},{40 * i},{40 * i},{40 * i},{40 * i},2wd,0")
+    return lines
+
+
+@pytest.mark.parametrize("text", ["1_000", "inf", "nan", "0x10", "1e", ".", "+-1", "١٢", "1,0"])
+def test_only_plain_numbers(text: str) -> None:
+    with pytest.raises(LogFormatError):
+        parse_encoder_line(f"{text},1,2,3,4,2wd,0")
+    with pytest.raises(LogFormatError):
+        parse_encoder_line(f"1,{text},2,3,4,2wd,0")
+
+
+@pytest.mark.parametrize("outlier", ["1e308", "1e11", "5000", "-40"])
+def test_one_absurd_stamp_costs_one_line(outlier: str) -> None:
+    clean = odometry_from_lines(_log(100))
+    res = odometry_from_lines(_log(100, outlier))
+    assert res.skipped == 1
+    assert res.lines == 100
+    assert res.final.pose.x_m == pytest.approx(clean.final.pose.x_m, abs=1e-9)
+
+
+def test_a_mostly_unusable_log_is_refused() -> None:
+    lines = _log(200)
+    bad = [lines[0], lines[1]] + [ln.replace(",2wd,", ",9wd,") for ln in lines[2:]]
+    with pytest.raises(LogFormatError, match="no usable log: 101 of 200 data lines are malformed"):
+        odometry_from_lines(bad)  # stops reading as soon as the log cannot pass
+    res = odometry_from_lines(bad[:1] + lines[1:120] + bad[120:])  # 119 of 200 usable: above half
+    assert res.used == 119
+    with pytest.raises(LogFormatError, match="no usable log: 21 of 200"):
+        odometry_from_lines(bad[:1] + lines[1:120] + bad[120:], min_used_fraction=0.9)
+    stamps_back = [HEADER] + [f"{10 - 0.01 * i:.3f},{i},{i},{i},{i},2wd,0" for i in range(50)]
+    with pytest.raises(LogFormatError, match="only 1 of 50 data lines are usable"):
+        odometry_from_lines(stamps_back)  # every stamp goes backwards: well-formed lines, one usable
+
+
+def test_log_path_matches_update_one_reading_at_a_time() -> None:
+    from vinerow.sim.robot import SimRobotConfig
+
+    robot = SimRobot(SimRobotConfig(encoder_noise_ticks=1.0), rng=np.random.default_rng(5))
+    plan = [(M.TWO_WD, 0.4, LOCK / 2)] * 60 + [(M.FOUR_WD, 0.3, -LOCK)] * 60 + [(M.SIDE, 0.2, 0.0)] * 40
+    plan += [(M.CIRC, 0.3, 0.0)] * 60
+    odo = WheelOdometry()
+    lines = [HEADER]
+    for mode, speed, steer in plan:
+        robot.step(DriveCommand(mode, speed, steer), 0.05)
+        r = robot.encoder_reading()
+        lines.append(format_encoder_line(r))
+        odo.update(parse_encoder_line(lines[-1]))
+    res = odometry_from_lines(lines)
+    assert res.skipped == odo.skipped
+    assert res.final.pose.x_m == pytest.approx(odo.pose.x_m, abs=1e-9)
+    assert res.final.pose.y_m == pytest.approx(odo.pose.y_m, abs=1e-9)
+    assert res.final.pose.yaw_rad == pytest.approx(odo.pose.yaw_rad, abs=1e-9)
+    np.testing.assert_allclose(res.final.covariance, odo.covariance, rtol=1e-9, atol=1e-15)
+    assert res.final.distance_m == pytest.approx(odo.distance_m, rel=1e-12)
+
+
+@given(st.floats(-1e6, 1e6, allow_nan=False), st.sampled_from(["{!r}", "{:.6f}", "{:.3e}", "{:.17g}"]))
+@settings(max_examples=200, deadline=None)
+def test_compiled_number_parsing_is_exact(value: float, fmt: str) -> None:
+    text = fmt.format(value)
+    res = odometry_from_bytes(f"{HEADER}\n{text},0,0,0,0,2wd,0\n".encode())
+    assert res.stamps[0] == float(text)
+
+
+def test_glitch_and_reseat_reasons_kept() -> None:
+    lines = _log(20)
+    lines[10] = "0.950000,99999999,0,0,0,2wd,0"
+    res = odometry_from_lines(lines)
+    assert res.skipped == 1
+    assert "implausible counter jump" in res.warnings[0]
+    assert res.warnings[0].startswith("line 11:")
