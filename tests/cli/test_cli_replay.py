@@ -131,3 +131,30 @@ def test_help_describes_the_command(capsys: pytest.CaptureFixture[str]) -> None:
     words = ("--topic", "--out", "--json", "--threshold", "--no-crop", "--crop-z", "--crop-y", "--seed", "Foxglove")
     for word in words:
         assert word in text
+
+
+def test_empty_out_is_refused_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = write_cloud_bag(tmp_path / "run.bag", frames(2))
+    with pytest.raises(SystemExit) as info:
+        main(["replay", str(bag), "--out", ""])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "--out" in err
+    assert "empty path" in err
+
+
+@pytest.mark.parametrize("failure", [OSError(28, "No space left on device"), KeyboardInterrupt()])
+def test_a_failed_write_leaves_no_output(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                        monkeypatch: pytest.MonkeyPatch, failure: BaseException) -> None:
+    bag = write_cloud_bag(tmp_path / "run.bag", frames(3))
+
+    def fail(result: object, path: Path) -> Path:
+        path.write_bytes(b"\x89PNG partial")
+        raise failure
+
+    monkeypatch.setattr("vinerow.io.replay.write_plot", fail)
+    rc = main(["replay", str(bag), "--out", str(tmp_path / "out"), "--no-progress"])
+    assert rc == (1 if isinstance(failure, OSError) else 130)
+    assert not (tmp_path / "out").exists()  # frames.csv was written first, and removed with the rest
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

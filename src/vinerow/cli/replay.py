@@ -9,9 +9,9 @@ from typing import Any
 from vinerow.cli._common import (
     accept_negative_numbers,
     check_out_dir,
-    ensure_out_dir,
     finite_float,
     nonnegative_int,
+    out_path,
     positive_float,
     print_json,
     progress_bar,
@@ -36,7 +36,9 @@ examples:
 outputs and warnings.  The progress bar goes to stderr (quiet in logs; --no-progress turns it off).
 
 exit status: 0 replayed (also when some frames were skipped: see "skipped" and the warnings),
-2 bad input (no such bag, not a bag, missing topic, no readable frame, bad --out), 130 interrupted."""
+1 an output could not be written (nothing is left half-written: the files are staged and renamed into
+place), 2 bad input (no such bag, not a bag, missing topic, no readable frame, bad or empty --out),
+130 interrupted (nothing is written)."""
 
 
 def register(subparsers: Any) -> None:
@@ -47,7 +49,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("bag", type=Path, metavar="BAG", help=".bag, .db3, .mcap or a ROS 2 bag folder")
     p.add_argument("--topic", metavar="T", default=None,
                    help="PointCloud2 topic (default: /LatCam/depth/color/points, or the only cloud topic)")
-    p.add_argument("--out", type=Path, metavar="DIR", default=None,
+    p.add_argument("--out", type=out_path, metavar="DIR", default=None,
                    help="folder for frames.csv, fig_4_7.png and replay.mcap (default: BAG name + _replay)")
     p.add_argument("--json", action="store_true", help="print a JSON summary with per-frame planes on stdout")
     p.add_argument("--threshold", type=positive_float, default=0.01, metavar="M",
@@ -78,6 +80,7 @@ def default_out_dir(bag: Path) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    from vinerow.io.atomic import OutputFolder
     from vinerow.io.replay import replay_bag, write_outputs
 
     config = plane_config_from_args(args)
@@ -101,7 +104,11 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    outputs = write_outputs(result, ensure_out_dir(out_dir))
+    # all files or none (a full disk, Ctrl-C): staged, then renamed into place, frames.csv last
+    folder = OutputFolder(out_dir, last=("frames.csv",))
+    with folder as staging:
+        staged = write_outputs(result, staging)
+    outputs = type(staged)(csv=folder.final(staged.csv), plot=folder.final(staged.plot), mcap=folder.final(staged.mcap))
     summary = result.summary()
     summary["outputs"] = {"csv": str(outputs.csv), "plot": str(outputs.plot), "mcap": str(outputs.mcap)}
     if args.json:

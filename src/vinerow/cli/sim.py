@@ -12,6 +12,7 @@ from vinerow.cli._common import (
     check_out_dir,
     existing_file,
     nonnegative_int,
+    out_path,
     positive_float,
     print_json,
     progress_bar,
@@ -61,7 +62,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--scenario", default="default", metavar="NAME", help="built-in scenario (default: default)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the world and the noise (default 0)")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+    p.add_argument("--out", type=out_path, default=None, metavar="DIR",
                    help=f"output folder (default ./{DEFAULT_OUT}/ unless --json)")
     p.add_argument("--json", action="store_true",
                    help="print the metrics as one JSON object on stdout (no table; the progress bar only if "
@@ -123,7 +124,13 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    paths = write_run(result, out_dir) if out_dir is not None else {}
+    paths: dict[str, Path] = {}
+    if out_dir is not None:  # all files or none: staged, then renamed into place, metrics.json last
+        from vinerow.io.atomic import OutputFolder
+
+        folder = OutputFolder(out_dir, last=("metrics.json",))
+        with folder as staging:
+            paths = {name: folder.final(p) for name, p in write_run(result, staging).items()}
     if args.json:
         print_json(result.metrics)
     else:

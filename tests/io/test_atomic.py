@@ -1,0 +1,75 @@
+"""io.atomic: a file or a folder of outputs is complete or absent, whatever fails in between."""
+
+from __future__ import annotations
+
+import errno
+from pathlib import Path
+
+import pytest
+
+from vinerow.io.atomic import STAGING_PREFIX, OutputFolder, atomic_file, write_bytes_atomic
+
+
+def test_atomic_file_replaces_only_on_success(tmp_path: Path) -> None:
+    target = tmp_path / "a.json"
+    target.write_text("old")
+    with pytest.raises(OSError, match="No space"), atomic_file(target) as tmp:
+        tmp.write_text("half")
+        raise OSError(errno.ENOSPC, "No space left on device")
+    assert target.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.json"]
+    write_bytes_atomic(target, b"new")
+    assert target.read_bytes() == b"new"
+
+
+def test_dev_full_fails_without_leaving_anything(tmp_path: Path) -> None:
+    # /dev/full refuses every write with ENOSPC: the real failure a full disk gives
+    with pytest.raises(OSError) as info, atomic_file(tmp_path / "x.bin") as tmp, open("/dev/full", "wb") as full:
+        tmp.write_bytes(b"start")
+        full.write(b"0" * 65536)
+        full.flush()
+    assert info.value.errno == errno.ENOSPC
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_folder_commit_puts_metrics_last_and_replaces_an_old_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "metrics.json").write_text("old run")
+    (out / "keep.txt").write_text("someone else's")
+    moved: list[str] = []
+    import os
+
+    real = os.replace
+
+    def spy(src: str | Path, dst: str | Path) -> None:
+        moved.append(Path(dst).name)
+        real(src, dst)
+
+    monkeypatch.setattr(os, "replace", spy)
+    folder = OutputFolder(out)
+    with folder as staging:
+        for name in ("metrics.json", "world.json", "trajectory.csv"):
+            (staging / name).write_text(name)
+        assert folder.final(staging / "world.json") == out / "world.json"
+    assert moved[-1] == "metrics.json"
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt", "metrics.json", "trajectory.csv", "world.json"]
+    assert (out / "metrics.json").read_text() == "metrics.json"
+
+
+@pytest.mark.parametrize("failure", [OSError(errno.ENOSPC, "No space left on device"), KeyboardInterrupt()])
+def test_folder_failure_removes_what_it_wrote(tmp_path: Path, failure: BaseException) -> None:
+    out = tmp_path / "new" / "run"
+    with pytest.raises(type(failure)), OutputFolder(out) as staging:
+        (staging / "trajectory.csv").write_text("t,x\n0,0\n")
+        raise failure
+    assert not out.exists()
+    existing = tmp_path / "existing"
+    existing.mkdir()
+    (existing / "metrics.json").write_text("old")
+    with pytest.raises(type(failure)), OutputFolder(existing) as staging:
+        (staging / "metrics.json").write_text("new")
+        raise failure
+    assert [p.name for p in existing.iterdir()] == ["metrics.json"]
+    assert (existing / "metrics.json").read_text() == "old"
+    assert not any(p.name.startswith(STAGING_PREFIX) for p in existing.iterdir())
