@@ -10,12 +10,30 @@ import pytest
 from vinerow.io.atomic import STAGING_PREFIX, OutputFolder, atomic_file, write_bytes_atomic
 
 
+def _write_then_fail(target: Path, failure: BaseException) -> None:
+    with atomic_file(target) as tmp:
+        tmp.write_text("half")
+        raise failure
+
+
+def _write_dev_full(target: Path) -> None:
+    with atomic_file(target) as tmp, open("/dev/full", "wb") as full:
+        tmp.write_bytes(b"start")
+        full.write(b"0" * 65536)
+        full.flush()
+
+
+def _stage_then_fail(out: Path, name: str, failure: BaseException) -> None:
+    with OutputFolder(out) as staging:
+        (staging / name).write_text("new")
+        raise failure
+
+
 def test_atomic_file_replaces_only_on_success(tmp_path: Path) -> None:
     target = tmp_path / "a.json"
     target.write_text("old")
-    with pytest.raises(OSError, match="No space"), atomic_file(target) as tmp:
-        tmp.write_text("half")
-        raise OSError(errno.ENOSPC, "No space left on device")
+    with pytest.raises(OSError, match="No space"):
+        _write_then_fail(target, OSError(errno.ENOSPC, "No space left on device"))
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["a.json"]
     write_bytes_atomic(target, b"new")
@@ -24,15 +42,14 @@ def test_atomic_file_replaces_only_on_success(tmp_path: Path) -> None:
 
 def test_dev_full_fails_without_leaving_anything(tmp_path: Path) -> None:
     # /dev/full refuses every write with ENOSPC: the real failure a full disk gives
-    with pytest.raises(OSError) as info, atomic_file(tmp_path / "x.bin") as tmp, open("/dev/full", "wb") as full:
-        tmp.write_bytes(b"start")
-        full.write(b"0" * 65536)
-        full.flush()
+    with pytest.raises(OSError, match="No space left") as info:
+        _write_dev_full(tmp_path / "x.bin")
     assert info.value.errno == errno.ENOSPC
     assert list(tmp_path.iterdir()) == []
 
 
-def test_folder_commit_puts_metrics_last_and_replaces_an_old_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_folder_commit_puts_metrics_last_and_replaces_an_old_run(tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "run"
     out.mkdir()
     (out / "metrics.json").write_text("old run")
@@ -60,16 +77,14 @@ def test_folder_commit_puts_metrics_last_and_replaces_an_old_run(tmp_path: Path,
 @pytest.mark.parametrize("failure", [OSError(errno.ENOSPC, "No space left on device"), KeyboardInterrupt()])
 def test_folder_failure_removes_what_it_wrote(tmp_path: Path, failure: BaseException) -> None:
     out = tmp_path / "new" / "run"
-    with pytest.raises(type(failure)), OutputFolder(out) as staging:
-        (staging / "trajectory.csv").write_text("t,x\n0,0\n")
-        raise failure
+    with pytest.raises(type(failure)):
+        _stage_then_fail(out, "trajectory.csv", failure)
     assert not out.exists()
     existing = tmp_path / "existing"
     existing.mkdir()
     (existing / "metrics.json").write_text("old")
-    with pytest.raises(type(failure)), OutputFolder(existing) as staging:
-        (staging / "metrics.json").write_text("new")
-        raise failure
+    with pytest.raises(type(failure)):
+        _stage_then_fail(existing, "metrics.json", failure)
     assert [p.name for p in existing.iterdir()] == ["metrics.json"]
     assert (existing / "metrics.json").read_text() == "old"
     assert not any(p.name.startswith(STAGING_PREFIX) for p in existing.iterdir())
