@@ -426,10 +426,13 @@ def _parse_all(data: bytes, start: int, first_line: int,
     return parsed, data_lines, errors
 
 
-def _skip_reason(why: int, stamp: float, prev_used: float | None, ticks: list[int], reseat: int) -> str:
+def _skip_reason(why: int, stamp: float, prev_used: float | None, next_used: float | None, ticks: list[int],
+                 reseat: int) -> str:
     from vinerow.estimation import _odometry_log as k
 
     if why == k.OUT_OF_ORDER:
+        if next_used is not None and stamp == next_used:
+            return f"stamp {stamp}: repeated timestamp (the next used line has it too); line skipped"
         if prev_used is not None and stamp <= prev_used:
             word = "repeated" if stamp == prev_used else "backwards"
             return f"stamp {stamp}: {word} timestamp (last used {prev_used}); line skipped"
@@ -478,12 +481,13 @@ def odometry_from_bytes(data: bytes, config: OdometryConfig = OdometryConfig(),
     used_idx = kept[(reason == k.USED) | (reason == k.FIRST)]
     warnings = list(errors)
     for i in valid[skipped_idx[:MAX_WARNINGS]].tolist():
-        before = used_idx[used_idx < i]
+        before, after = used_idx[used_idx < i], used_idx[used_idx > i]
         prev = float(parsed.stamp[before[-1]]) if before.size else None
+        nxt = float(parsed.stamp[after[0]]) if after.size else None
         prev_ticks = parsed.ticks[before[-1]] if before.size else parsed.ticks[i]
         delta = [unwrap_delta(int(n), int(o), config.counter_bits) for n, o in zip(parsed.ticks[i], prev_ticks,
                                                                                       strict=True)]
-        warnings.append((i, _skip_reason(int(why[i]), float(parsed.stamp[i]), prev, delta, config.reseat_after)))
+        warnings.append((i, _skip_reason(int(why[i]), float(parsed.stamp[i]), prev, nxt, delta, config.reseat_after)))
     warnings.sort()
     messages = tuple(f"line {header_line + 1 + i}: {msg}" + ("" if msg.endswith("skipped") or "restarted" in msg
                                                                else "; skipped") for i, msg in warnings[:MAX_WARNINGS])
