@@ -42,6 +42,8 @@ class Outcome:
             return f"exception out of main: {self.error}"
         if "Traceback" in self.err:
             return "traceback on stderr"
+        if "Warning:" in self.err or "RuntimeWarning" in self.err:  # numpy/Python warnings leaking to the user
+            return f"warning on stderr: {self.err[:200]!r}"
         if self.rc == 0:
             if expect_json:
                 try:
