@@ -200,8 +200,9 @@ def test_corrupt_compressed_block(tmp_path: Path) -> None:
     data = bytearray(path.read_bytes())
     start = data.index(b"DATA binary_compressed\n") + len(b"DATA binary_compressed\n") + 8
     data[start : start + 64] = b"\xff" * 64
-    with pytest.raises(PcdFormatError):
+    with pytest.raises(PcdFormatError, match="corrupt binary_compressed data: the LZF block") as info:
         parse_pcd(bytes(data))
+    assert "NoneType" not in str(info.value)
 
 
 def test_compressed_size_words_lie(tmp_path: Path) -> None:
@@ -265,17 +266,6 @@ def test_padding_fields_may_repeat_and_pcd_06_is_read() -> None:
     np.testing.assert_array_equal(parse_pcd(text), [[1, 2, 3]])
     v06 = b"VERSION .6\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\n4 5 6\n"
     np.testing.assert_array_equal(parse_pcd(v06), [[1, 2, 3], [4, 5, 6]])
-
-
-def test_corrupt_compressed_block_is_named(tmp_path: Path) -> None:
-    path = tmp_path / "c.pcd"
-    write_pcd(path, np.tile(np.arange(30, dtype=np.float32).reshape(10, 3), (50, 1)), "binary_compressed")
-    data = bytearray(path.read_bytes())
-    start = data.index(b"DATA binary_compressed\n") + len(b"DATA binary_compressed\n") + 8
-    data[start : start + 64] = b"\xff" * 64
-    with pytest.raises(PcdFormatError, match="corrupt binary_compressed data: the LZF block") as info:
-        parse_pcd(bytes(data))
-    assert "NoneType" not in str(info.value)
 
 
 def test_non_regular_files_refused() -> None:

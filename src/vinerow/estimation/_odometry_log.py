@@ -43,47 +43,46 @@ def _strip(buf, a, b):  # type: ignore[no-untyped-def]  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True)  # type: ignore[misc]
-def _number(buf, a, b, pow10):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """(status, value, integral) of buf[a:b]: 0 not a plain number, 1 converted, 2 plain but not fast-convertible."""
-    i = a
-    neg = False
+def _sign(buf, i, b):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """(index after an optional + or -, negative?)."""
     if i < b and (buf[i] == 43 or buf[i] == 45):
-        neg = buf[i] == 45
-        i += 1
-    mant = 0
-    digits = 0
-    sig = 0
-    exp10 = 0
+        return i + 1, buf[i] == 45
+    return i, False
+
+
+@numba.njit(cache=True, nogil=True)  # type: ignore[misc]
+def _digits(buf, i, b, mant, sig, exp10, fraction):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Read decimal digits into the mantissa (18 significant digits kept); returns (i, mant, sig, exp10, count)."""
+    count = 0
     while i < b and 48 <= buf[i] <= 57:
         if mant != 0 or buf[i] != 48:
             sig += 1
         if sig <= 18:
             mant = mant * 10 + (buf[i] - 48)
-        else:
+            if fraction:
+                exp10 -= 1
+        elif not fraction:
             exp10 += 1
-        digits += 1
+        count += 1
         i += 1
+    return i, mant, sig, exp10, count
+
+
+@numba.njit(cache=True, nogil=True)  # type: ignore[misc]
+def _number(buf, a, b, pow10):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """(status, value, integral) of buf[a:b]: 0 not a plain number, 1 converted, 2 plain but not fast-convertible."""
+    i, neg = _sign(buf, a, b)
+    i, mant, sig, exp10, digits = _digits(buf, i, b, 0, 0, 0, False)
     integral = True
     if i < b and buf[i] == 46:
         integral = False
-        i += 1
-        while i < b and 48 <= buf[i] <= 57:
-            if mant != 0 or buf[i] != 48:
-                sig += 1
-            if sig <= 18:
-                mant = mant * 10 + (buf[i] - 48)
-                exp10 -= 1
-            digits += 1
-            i += 1
+        i, mant, sig, exp10, more = _digits(buf, i + 1, b, mant, sig, exp10, True)
+        digits += more
     if digits == 0:
         return 0, 0.0, False
     if i < b and (buf[i] == 101 or buf[i] == 69):
         integral = False
-        i += 1
-        eneg = False
-        if i < b and (buf[i] == 43 or buf[i] == 45):
-            eneg = buf[i] == 45
-            i += 1
+        i, eneg = _sign(buf, i + 1, b)
         e = 0
         edigits = 0
         while i < b and 48 <= buf[i] <= 57:
