@@ -216,6 +216,8 @@ def test_binary_world_file_is_refused(tmp_path: Path) -> None:
     ("change", "match"),
     [
         (lambda d: d.__setitem__("version", True), "version"),
+        (lambda d: d["rows"][0].__setitem__("gaps", None), r"rows\[0\].gaps must be a list, got None"),  # bench/fuzz.py
+        (lambda d: d["ground"].__setitem__("soil_regions", 0.5), "ground.soil_regions must be a list"),
         (lambda d: d["rows"][0].__setitem__("centerline", [[0, 0], [30, 0], [10, 0]]), "turns back at point 1"),
         (lambda d: d["rows"][0].__setitem__("centerline", [[0, 0], [1e300, 0]]), "coordinate of 1e\\+300 is over"),
         (lambda d: d["rows"][0].__setitem__("centerline", [[0, 0], [2e4, 0]]), "row length"),

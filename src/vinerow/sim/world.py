@@ -402,15 +402,24 @@ def _check_work(spec: WorldSpec, lengths: list[float]) -> None:
 
 
 def _close_row_pairs(lines: list[FloatArray], margin_m: float) -> list[tuple[int, int]]:
-    """Pairs of rows whose bounding boxes, grown by ``margin_m``, overlap (a sweep along x: no all-pairs loop)."""
-    boxes = np.array([[ln[:, 0].min(), ln[:, 0].max(), ln[:, 1].min(), ln[:, 1].max()] for ln in lines])
-    order = np.argsort(boxes[:, 0], kind="stable")
+    """Pairs of rows whose bounding boxes, grown by ``margin_m``, overlap.
+
+    A sweep along the axis on which the boxes overlap least (across the rows of a block), so a block of
+    parallel rows costs O(R log R), not an all-pairs loop.
+    """
+    boxes = np.array([[ln[:, 0].min(), ln[:, 0].max(), ln[:, 1].min(), ln[:, 1].max()] for ln in lines]) + np.array(
+        [-margin_m, margin_m, -margin_m, margin_m])
+    spans = [float(np.sum(boxes[:, 2 * k + 1] - boxes[:, 2 * k]) / max(np.ptp(boxes[:, 2 * k:2 * k + 2]), 1e-9))
+             for k in (0, 1)]
+    lo, hi = (0, 1) if spans[0] <= spans[1] else (2, 3)
+    olo, ohi = (2, 3) if lo == 0 else (0, 1)
+    order = np.argsort(boxes[:, lo], kind="stable").tolist()
     pairs = []
-    for k, a in enumerate(order.tolist()):
-        for b in order[k + 1:].tolist():
-            if boxes[b, 0] - margin_m > boxes[a, 1] + margin_m:
+    for k, a in enumerate(order):
+        for b in order[k + 1:]:
+            if boxes[b, lo] > boxes[a, hi]:
                 break
-            if boxes[b, 2] - margin_m <= boxes[a, 3] + margin_m and boxes[a, 2] - margin_m <= boxes[b, 3] + margin_m:
+            if boxes[b, olo] <= boxes[a, ohi] and boxes[a, olo] <= boxes[b, ohi]:
                 pairs.append((min(a, b), max(a, b)))
     return sorted(pairs)
 
@@ -560,6 +569,13 @@ def _points(value: Any, name: str) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
+def _list(value: Any, name: str) -> list[Any]:
+    if not isinstance(value, list):
+        raise InvalidWorld(f"{name} must be a list, got {value!r:.80}")
+    _check_limit(len(value), MAX_VERTICES, f"{name}: the number of entries")
+    return value
+
+
 def _section(obj: Mapping[str, Any], key: str) -> Mapping[str, Any]:
     value = obj.get(key, {})
     if not isinstance(value, Mapping):
@@ -591,7 +607,8 @@ def spec_from_dict(obj: Any) -> WorldSpec:
             raise InvalidWorld(f"rows[{r}] must be an object")
         name = str(row.get("name", f"row{r}"))
         centerline = _points(_get(row, "centerline", where), f"rows[{r}].centerline")
-        gaps = tuple(_pair(g, f"rows[{r}].gaps[{i}]") for i, g in enumerate(row.get("gaps", [])))
+        gaps = tuple(_pair(g, f"rows[{r}].gaps[{i}]") for i, g in enumerate(_list(row.get("gaps", []),
+                                                                                     f"rows[{r}].gaps")))
         rows.append(RowSpec(name, centerline, gaps))
     d = CanopySpec()
     c = _section(obj, "canopy")
@@ -617,7 +634,7 @@ def spec_from_dict(obj: Any) -> WorldSpec:
     if not isinstance(soil, str):
         raise InvalidWorld(f"ground.soil must be a soil name, got {soil!r}")
     regions = []
-    for i, reg in enumerate(g.get("soil_regions", [])):
+    for i, reg in enumerate(_list(g.get("soil_regions", []), "ground.soil_regions")):
         if not isinstance(reg, Mapping):
             raise InvalidWorld(f"ground.soil_regions[{i}] must be an object")
         name = _get(reg, "soil", f"ground.soil_regions[{i}].")
