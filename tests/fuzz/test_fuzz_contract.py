@@ -25,6 +25,7 @@ from fuzzcases import (
     mutate_json,
     odom_seed,
     pcd_seeds,
+    run_main,
     world_seed,
 )
 from hypothesis import HealthCheck, given, settings
@@ -125,3 +126,19 @@ def test_subprocess_smoke(tmp_path: Path, argv: list[str], stdin_file: bytes | N
     assert needle in lines[0]
     assert "Traceback" not in proc.stderr
     assert list(tmp_path.glob("*.json")) == []
+
+
+def test_sim_on_a_full_disk_leaves_no_half_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A write failing half-way (ENOSPC on the third figure) leaves no folder that looks complete."""
+    import errno
+
+    def full(result: object, path: Path) -> None:
+        Path(path).write_bytes(b"")  # the 0-byte PNG a full disk leaves
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr("vinerow.io.report.figure_timeline", full)
+    out = tmp_path / "run"
+    outcome = run_main(["sim", "--scenario", "straight", "--max-time", "0.3", "--no-progress", "--out", str(out)])
+    assert outcome.rc == 1
+    assert "No space left on device" in outcome.err
+    assert not out.exists()
