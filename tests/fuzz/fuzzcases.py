@@ -148,9 +148,9 @@ def mutate_json(obj: Any, rnd: random.Random, steps: int = 3) -> str:
             depth = rnd.choice((3, 50, 3000, 100_000))
             parent[key] = f"{_DEEP}{depth}"
         elif op == 2 and isinstance(parent[key], list) and parent[key]:
-            parent[key] = parent[key] * rnd.choice((2, 50))
+            parent[key] = json.loads(json.dumps(parent[key] * rnd.choice((2, 50))))  # copies, no shared lists
         else:
-            parent[key] = rnd.choice(NASTY_JSON)
+            parent[key] = json.loads(json.dumps(rnd.choice(NASTY_JSON)))
     text = json.dumps(doc)
     return re.sub(f'"{_DEEP}([0-9]+)"', lambda m: "[" * int(m.group(1)) + "0" + "]" * int(m.group(1)), text)
 

@@ -359,6 +359,7 @@ MAX_VERTICES = 100_000  # per centreline, and per soil polygon
 MAX_SOIL_REGIONS = 1000
 MAX_COORD_M = 1e5  # |x|, |y| of every point: 100 km from the origin
 MAX_ROW_LENGTH_M = 10_000.0
+MAX_LENGTH_M = 10_000.0  # every other length (thickness, heights, radii, spacings, headland, distances)
 MIN_STATION_M = 0.005
 MAX_STATIONS = 2_000_000  # stations of all rows (each is a point on two faces)
 MAX_POSTS = 1_000_000  # posts and vine trunks of all rows
@@ -441,6 +442,7 @@ def _check_range(value: tuple[float, float], name: str, positive: bool = True) -
     lo, hi = value
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise InvalidWorld(f"{name} must be finite, got {value!r}")
+    _check_limit(max(abs(lo), abs(hi)), MAX_LENGTH_M, f"{name}: a length of")
     if positive and lo < 0:
         raise InvalidWorld(f"{name} must not be negative, got {value!r}")
     if lo > hi:
@@ -450,6 +452,7 @@ def _check_range(value: tuple[float, float], name: str, positive: bool = True) -
 def _check_pos(value: float, name: str, allow_zero: bool = False) -> None:
     if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
         raise InvalidWorld(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {value!r}")
+    _check_limit(value, MAX_LENGTH_M, f"{name}: a length of")
 
 
 def validate_spec(spec: WorldSpec) -> None:
@@ -467,6 +470,8 @@ def validate_spec(spec: WorldSpec) -> None:
     if c.top_m[0] <= c.bottom_m[1]:
         raise InvalidWorld(f"canopy.top_m {c.top_m!r} must lie above canopy.bottom_m {c.bottom_m!r}")
     _check_pos(c.correlation_m, "canopy.correlation_m")
+    if c.correlation_m < MIN_STATION_M:
+        raise InvalidWorld(f"canopy.correlation_m {c.correlation_m:g} is under the limit of {MIN_STATION_M:g} m")
     if not 0.0 <= c.porosity < 1.0:
         raise InvalidWorld(f"canopy.porosity must be in [0, 1), got {c.porosity!r}")
     _check_pos(c.relief_m, "canopy.relief_m", allow_zero=True)
