@@ -139,9 +139,19 @@ def parse_log(buf, start, n_lines, max_stamp, pow10):  # type: ignore[no-untyped
     n = buf.shape[0]
     k = 0
     while k < n_lines:
+        nf = 0  # one pass finds the line's end and its commas
+        p = pos
         end = pos
         while end < n and buf[end] != 10:
+            if buf[end] == 44:
+                if nf < 7:
+                    fa[nf], fb[nf] = p, end
+                nf += 1
+                p = end + 1
             end += 1
+        if nf < 7:
+            fa[nf], fb[nf] = p, end
+        nf += 1
         line_a[k] = pos
         line_b[k] = end
         a, b = _strip(buf, pos, end)
@@ -149,17 +159,11 @@ def parse_log(buf, start, n_lines, max_stamp, pow10):  # type: ignore[no-untyped
         if a == b:
             st = BLANK
         else:
-            nf = 0
-            p = a
-            for q in range(a, b + 1):
-                if q == b or buf[q] == 44:
-                    if nf < 7:
-                        fa[nf], fb[nf] = _strip(buf, p, q)
-                    nf += 1
-                    p = q + 1
             if nf != 7:
                 st = SLOW
             else:
+                for j in range(7):
+                    fa[j], fb[j] = _strip(buf, fa[j], fb[j])
                 s0, v0, _ = _number(buf, fa[0], fb[0], pow10)
                 s6, v6, _ = _number(buf, fa[6], fb[6], pow10)
                 m = _mode(buf, fa[5], fb[5])
@@ -191,6 +195,16 @@ def parse_log(buf, start, n_lines, max_stamp, pow10):  # type: ignore[no-untyped
         k += 1
         pos = end + 1
     return line_a, line_b, status, stamp, ticks, mode, steer
+
+
+@numba.njit(cache=True, nogil=True)  # type: ignore[misc]
+def count_lines(buf, start):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Number of lines of ``buf[start:]`` (newlines + 1)."""
+    count = 1
+    for i in range(start, buf.shape[0]):
+        if buf[i] == 10:
+            count += 1
+    return count
 
 
 @numba.njit(cache=True, nogil=True)  # type: ignore[misc]
@@ -262,7 +276,8 @@ def _basis(mode, steer, geo, a, k):  # type: ignore[no-untyped-def]  # pragma: n
 
 
 @numba.njit(cache=True, nogil=True)  # type: ignore[misc]
-def _step(x, y, th, a, s):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _step(x, y, th, c, sn, a, s):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """WheelOdometry._step with ``c, sn = cos(th), sin(th)`` computed once for the three calls of a reading."""
     dth = a[2] * s
     tx, ty = a[0] * s, a[1] * s
     if abs(dth) < 1e-9:
@@ -270,7 +285,6 @@ def _step(x, y, th, a, s):  # type: ignore[no-untyped-def]  # pragma: no cover
     else:
         c1, c2 = math.sin(dth) / dth, (1.0 - math.cos(dth)) / dth
     dx, dy = c1 * tx - c2 * ty, c2 * tx + c1 * ty
-    c, sn = math.cos(th), math.sin(th)
     return x + c * dx - sn * dy, y + sn * dx + c * dy, th + dth
 
 
@@ -344,21 +358,22 @@ def integrate(stamp, ticks, mode, steer, geo, params, state, path, cov):  # type
         for j in range(4):
             rj = d[j] - k[j] * s
             rr += rj * rj
-        x1, y1, th1 = _step(x, y, th, a, s)
+        c, sn = math.cos(th), math.sin(th)
+        x1, y1, th1 = _step(x, y, th, c, sn, a, s)
         f[0, 2] = -(y1 - y)
         f[1, 2] = x1 - x
         h = 1e-6 * max(1.0, abs(s))
-        xp0, xp1, xp2 = _step(x, y, th, a, s + h)
-        xm0, xm1, xm2 = _step(x, y, th, a, s - h)
+        xp0, xp1, xp2 = _step(x, y, th, c, sn, a, s + h)
+        xm0, xm1, xm2 = _step(x, y, th, c, sn, a, s - h)
         g[0], g[1], g[2] = (xp0 - xm0) / (2 * h), (xp1 - xm1) / (2 * h), (xp2 - xm2) / (2 * h)
         norm_a = math.sqrt(a[0] * a[0] + a[1] * a[1])
         travel = abs(s) * norm_a + abs(s * a[2]) * r_circ
         var_s = quant / kk + (slip * abs(s)) ** 2
         # F P F^T with F = I + (column 2 = f02, f12): explicit, no temporaries
-        for c in range(3):
-            fp[0, c] = p[0, c] + f[0, 2] * p[2, c]
-            fp[1, c] = p[1, c] + f[1, 2] * p[2, c]
-            fp[2, c] = p[2, c]
+        for col in range(3):
+            fp[0, col] = p[0, col] + f[0, 2] * p[2, col]
+            fp[1, col] = p[1, col] + f[1, 2] * p[2, col]
+            fp[2, col] = p[2, col]
         for r in range(3):
             q0 = fp[r, 0] + fp[r, 2] * f[0, 2]
             q1 = fp[r, 1] + fp[r, 2] * f[1, 2]

@@ -395,10 +395,10 @@ def _parse_all(data: bytes, start: int, first_line: int,
     """The kernel's parse, the lines it hands back re-parsed in Python; (parsed, data lines, errors (index, why))."""
     from vinerow.estimation import _odometry_log as k
 
-    n_lines = data.count(b"\n", start) + 1 if start <= len(data) else 0
+    buf = np.frombuffer(data, dtype=np.uint8)
+    n_lines = int(k.count_lines(buf, start)) if start <= len(data) else 0
     if n_lines > MAX_LOG_LINES:
         raise LogFormatError(f"the log has {n_lines} lines, over the limit of {MAX_LOG_LINES} (MAX_LOG_LINES)")
-    buf = np.frombuffer(data, dtype=np.uint8)
     parsed = _Parsed(*k.parse_log(buf, start, n_lines, MAX_STAMP_S, k._POW10))
     data_lines = int(np.count_nonzero(parsed.status != k.BLANK))
     allowed_bad = data_lines - math.ceil(min_used_fraction * data_lines)
