@@ -6,6 +6,8 @@ import argparse
 import json
 import math
 import os
+import re
+import stat
 import sys
 import tempfile
 from collections.abc import Iterable
@@ -13,7 +15,6 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from vinerow.errors import InputError
-from vinerow.io.jsonable import to_jsonable
 
 
 def existing_file(text: str) -> Path:
@@ -31,6 +32,8 @@ def finite_float(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if "_" in text:
+        raise argparse.ArgumentTypeError(f"not a plain number: {text!r}")
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
     return value
@@ -41,6 +44,41 @@ def positive_float(text: str) -> float:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
     return value
+
+
+def fraction(text: str) -> float:
+    """argparse type: a number in [0, 1]."""
+    value = finite_float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1]: {text!r}")
+    return value
+
+
+def out_path(text: str) -> Path:
+    """argparse type of ``--out``: a path, never empty (``--out ""`` would mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty path (give a folder name, e.g. --out runs/day1)")
+    return Path(text)
+
+
+def read_input(path: Path, max_bytes: int, what: str) -> bytes:
+    """The bytes of a regular file of at most ``max_bytes`` (a device, a FIFO or a larger file is refused).
+
+    Raises :class:`InputError` in one line that names the limit or the problem.
+    """
+    try:
+        with path.open("rb") as fh:
+            info = os.fstat(fh.fileno())
+            if not stat.S_ISREG(info.st_mode):
+                raise InputError(f"{path}: not a regular file (a device, FIFO or folder cannot be a {what})")
+            if info.st_size > max_bytes:
+                raise InputError(f"{path}: {info.st_size} bytes, over the {what} size limit of {max_bytes} bytes")
+            data = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if len(data) > max_bytes:
+        raise InputError(f"{path}: over the {what} size limit of {max_bytes} bytes")
+    return data
 
 
 def nonnegative_int(text: str) -> int:
@@ -62,6 +100,8 @@ def positive_int(text: str) -> int:
 
 def print_json(obj: Any) -> None:
     """Print one JSON object on stdout (numpy values converted, NaN/inf as null)."""
+    from vinerow.io.jsonable import to_jsonable  # numpy: not at start-up (vinerow --help)
+
     json.dump(to_jsonable(obj), sys.stdout, allow_nan=False)
     sys.stdout.write("\n")
 
@@ -156,6 +196,16 @@ def check_choice(value: str | None, known: Iterable[str], what: str, flag: str) 
     names = tuple(known)
     if value is not None and value not in names:
         raise InputError(f"{flag}: unknown {what} {value!r}; known: {', '.join(names)}")
+
+
+# argparse takes "-0.5" for a number but "-1e-1" for an option name; a plain decimal with an exponent is a number too.
+_NEGATIVE_NUMBER = re.compile(r"^-(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$")
+
+
+def accept_negative_numbers(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Let option values such as ``--crop-y -1e-1 0.3`` be numbers, not unknown option names."""
+    parser._negative_number_matcher = _NEGATIVE_NUMBER  # type: ignore[attr-defined]  # argparse's own hook
+    return parser
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -12,6 +12,7 @@ from vinerow.cli._common import (
     check_out_dir,
     existing_file,
     nonnegative_int,
+    out_path,
     positive_float,
     print_json,
     progress_bar,
@@ -72,7 +73,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--scenario", default="default", metavar="NAME", help="built-in scenario (default: default)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the world and the noise (default 0)")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+    p.add_argument("--out", type=out_path, default=None, metavar="DIR",
                    help=f"output folder (default ./{DEFAULT_OUT}/ unless --json)")
     p.add_argument("--json", action="store_true",
                    help="print the metrics as one JSON object on stdout (no table; the progress bar only if "
@@ -132,10 +133,16 @@ def run(args: argparse.Namespace) -> int:
     compile_notice("sim")
     result = _simulate(args, world, args.controller, args.filter, "simulating")
     baseline = _simulate(args, world, *BASELINE, "baseline") if args.baseline else None
-    paths = (write_run(result, out_dir, baseline_metrics=baseline.metrics if baseline is not None else None)
-             if out_dir is not None else {})
-    if baseline is not None and out_dir is not None:
-        write_run(baseline, out_dir / "baseline")
+    paths: dict[str, Path] = {}
+    if out_dir is not None:  # all files or none: staged, then renamed into place, metrics.json last
+        from vinerow.io.atomic import OutputFolder
+
+        folder = OutputFolder(out_dir, last=("metrics.json",))
+        with folder as staging:
+            staged = write_run(result, staging, baseline_metrics=baseline.metrics if baseline is not None else None)
+            if baseline is not None:
+                write_run(baseline, staging / "baseline")
+            paths = {name: folder.final(p) for name, p in staged.items()}
     if args.json:
         print_json(result.metrics if baseline is None else {**result.metrics, "baseline": baseline.metrics})
     else:

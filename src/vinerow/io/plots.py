@@ -30,6 +30,7 @@ import numpy as np
 from matplotlib.patches import Polygon
 
 from vinerow.errors import InputError
+from vinerow.io.atomic import atomic_file
 
 if TYPE_CHECKING:
     from vinerow.estimation.odometry import OdometryResult
@@ -55,11 +56,19 @@ def legend_outside(ax: Any) -> None:
 
 
 def save(fig: Any, path: Path, dpi: int = 110) -> Path:
-    """Write and close ``fig``; the bounding box grows to take in outside legends.  Raises InputError."""
+    """Write and close ``fig``, atomically (a full disk leaves no partial file); outside legends fit in the box.
+
+    Raises ``InputError`` for a file name matplotlib cannot write (an unknown
+    suffix) and ``OSError`` for a write error (the CLI's exit status 1).
+    """
+    target = Path(path)
     try:
-        fig.savefig(path, dpi=dpi, bbox_inches="tight")
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot write the plot {path}: {exc}") from None
+        with atomic_file(target) as tmp:
+            fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format=target.suffix.lstrip(".").lower() or None)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write the plot ({exc.strerror or exc})", str(target)) from None
+    except ValueError as exc:
+        raise InputError(f"cannot write the plot {target}: {exc}") from None
     finally:
         plt.close(fig)
     return Path(path)
