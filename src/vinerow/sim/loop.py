@@ -185,6 +185,7 @@ class _Recorder:
     fh: list[float] = field(default_factory=list)
     row_side: list[int | None] = field(default_factory=list)
     phase: list[str] = field(default_factory=list)
+    cause: list[Any] = field(default_factory=list)  # FrameResult.cause: a StopCause, or None
 
 
 def _frame_values(frame: Any) -> tuple[float, float, float, float, str, str]:
@@ -278,6 +279,7 @@ def run_closed_loop(
             last_decision = decision
             rec.row_side.append(getattr(frame, "row_side", None))
             rec.phase.append(str(getattr(frame, "phase", "")))
+            rec.cause.append(getattr(frame, "cause", None))
             if mission and rec.phase[-1] == "done":
                 mission_done = True
             rec.t.append(t)
@@ -346,6 +348,7 @@ def run_closed_loop(
     result.metrics["odometry_max_error_m"] = round(odo_error_m, 4)  # largest position drift seen at a frame
     result.extra["row_side"] = rec.row_side
     result.extra["phase"] = rec.phase
+    result.extra["cause"] = rec.cause
     frames = max(int(timings["frames"]), 1)
     result.extra["timing_ms_per_frame"] = {
         "render": 1e3 * timings["render_s"] / frames,
