@@ -3,20 +3,22 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
 
 from support import wall
 from vinerow.config import CameraMount
+from vinerow.control.interface import ControlInputs, ControlOutput
 from vinerow.control.rows import Mission, MissionConfig, RowSide
 from vinerow.control.safety import SafetyConfig
-from vinerow.control.tracking import TrackingConfig
+from vinerow.control.tracking import TrackingConfig, TrackingController
 from vinerow.errors import ConfigError, InputError
-from vinerow.estimation.filters import CVKalmanConfig
+from vinerow.estimation.filters import ConstantVelocityKalman, CVKalmanConfig
 from vinerow.geometry import Transform
-from vinerow.pipeline import FrameResult, PipelineConfig, RowPipeline
-from vinerow.records import Decision, Pose2D
+from vinerow.pipeline import CONTROLLERS, FILTERS, FrameResult, PipelineConfig, RowPipeline
+from vinerow.records import ControllerName, Decision, FilterName, Pose2D, StopCause, VelocityCommand
 
 CAM_TO_BASE = Transform.from_mount(CameraMount())
 
@@ -295,3 +297,89 @@ def test_the_pipeline_crosses_a_3_m_gap_without_stopping(rng: np.random.Generato
     assert abs(errors[-1]) < 0.03
     assert res.decision in (Decision.TRACK, Decision.SLOW)
     assert res.error == ""
+
+
+# --- the registries (docs/architecture.md, "Seams") ----------------------------------------------------
+
+
+class StraightDriver:
+    """The smallest RowController: straight on at a constant speed (the example of docs/architecture.md)."""
+
+    safety = None  # no raw walls to screen before the filter
+    entering = False  # no row sides to enter
+
+    def __init__(self, speed_mps: float) -> None:
+        self.speed_mps = speed_mps
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, inputs: ControlInputs) -> ControlOutput:
+        return ControlOutput(VelocityCommand(vx_mps=self.speed_mps), Decision.GO_STRAIGHT, "straight on")
+
+
+@pytest.fixture
+def straight() -> Iterator[str]:
+    CONTROLLERS.register("straight", lambda config: StraightDriver(config.tracking.speed_mps))
+    yield "straight"
+    CONTROLLERS.unregister("straight")
+
+
+def test_a_registered_controller_runs_in_the_closed_loop(straight: str) -> None:
+    from vinerow.sim.scenarios import run_scenario
+
+    assert straight in CONTROLLERS.names(needs_map=False)  # vinerow sim / compare accept it from here on
+    result = run_scenario("default", 0, controller=straight, filter_name=FilterName.NONE, speed_mps=0.3,
+                          max_time_s=1.5)
+    assert result.metrics["controller"] == straight
+    assert set(result.decision) == {Decision.GO_STRAIGHT}
+    forward = math.hypot(result.x[-1] - result.x[0], result.y[-1] - result.y[0])
+    assert 0.05 < forward < 0.3 * 1.5  # ramping up to 0.3 m/s
+    pipe = RowPipeline(PipelineConfig(controller=straight, filter=FilterName.NONE))
+    out = pipe.process_wall(wall(0.6, 0.0), 0.0)
+    assert out.command == VelocityCommand(vx_mps=0.5)
+    assert out.cause is None
+    assert out.phase == ""
+
+
+def test_registries_refuse_unknown_and_duplicate_names(straight: str) -> None:
+    with pytest.raises(ConfigError, match="unknown controller 'magic'; known controllers: thesis, tracking"):
+        PipelineConfig(controller="magic")
+    with pytest.raises(ConfigError, match="unknown filter"):
+        PipelineConfig(filter="ukf")
+    with pytest.raises(ConfigError, match="already registered"):
+        CONTROLLERS.register(straight, lambda config: StraightDriver(0.1))
+    with pytest.raises(ConfigError, match="non-empty string"):
+        FILTERS.register("", lambda config: None)
+    with pytest.raises(ConfigError, match="unknown filter"):
+        FILTERS.unregister("ukf")
+    assert CONTROLLERS.names() == ("thesis", "tracking", "mission", straight)
+    assert CONTROLLERS.names(needs_map=True) == ("mission",)
+    assert FILTERS.names() == tuple(FilterName)
+    with pytest.raises(ConfigError, match=r"needs PipelineConfig\.mission"):
+        PipelineConfig(controller=ControllerName.MISSION)
+
+
+def test_the_factories_apply_the_filters_tweak() -> None:
+    """With the thesis filter (covariance not in physical units) the tracking controllers do not slow on sigma."""
+    sides = (RowSide((0.0, 0.0), (10.0, 0.0)),)
+    for filt, sigma in ((FilterName.THESIS, None), (FilterName.CV, TrackingConfig().slow_sigma_m)):
+        tracking = RowPipeline(PipelineConfig(controller=ControllerName.TRACKING, filter=filt)).controller
+        assert isinstance(tracking, TrackingController)
+        assert tracking.config.slow_sigma_m == sigma
+        mission = RowPipeline(PipelineConfig(controller=ControllerName.MISSION, filter=filt,
+                                             mission=MissionConfig(sides=sides))).controller
+        assert isinstance(mission, Mission)
+        assert mission.tracker.config.slow_sigma_m == sigma
+    assert RowPipeline(PipelineConfig(filter=FilterName.NONE)).filter is None
+    assert isinstance(RowPipeline(PipelineConfig(filter=FilterName.CV, controller="tracking")).filter,
+                      ConstantVelocityKalman)
+
+
+def test_a_stop_carries_its_cause_through_the_frame_result() -> None:
+    pipe = RowPipeline(PipelineConfig(controller=ControllerName.TRACKING, filter=FilterName.NONE))
+    assert pipe.process_wall(None, 0.0).cause is StopCause.NO_MEASUREMENT_YET
+    assert pipe.process_wall(wall(0.6, 0.0), 0.1, obstacle_ahead_m=0.2).cause is StopCause.OBSTACLE
+    tracked = pipe.process_wall(wall(0.6, 0.0), 0.2)
+    assert tracked.decision is Decision.TRACK
+    assert tracked.cause is None

@@ -8,7 +8,13 @@ motion node share (docs/architecture.md, "Data flow"):
       -> geometry.wall_from_plane           WallMeasurement in base_link
       -> sanity checks                      tilted planes, too few inliers, absurd distances
       -> estimation.filters                 RowEstimate (thesis KF, CV KF, or none)
-      -> control.<controller>               VelocityCommand + Decision + reason
+      -> control.<controller>               VelocityCommand + Decision + reason (+ stop cause, mission phase)
+
+The filter and the controller are chosen by name from the registries
+:data:`FILTERS` and :data:`CONTROLLERS` (``name -> factory(PipelineConfig)``);
+the simulator, the command line and the ROS motion node read the same
+registries, and every controller is called alike
+(``control.interface.RowController``: ``step(ControlInputs) -> ControlOutput``).
 
 A frame that gives no plane never raises: it becomes ``wall=None`` with the
 reason in ``FrameResult.error``, the filter predicts, and the controller
@@ -19,28 +25,97 @@ not a camera frame's fault (time going backwards) still raise.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Generic, Literal, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vinerow.checks import check_in_range, check_instance, check_integer
 from vinerow.config import CameraMount
-from vinerow.control.output import ControlOutput
+from vinerow.control.interface import ControlInputs, ControlOutput, RowController
 from vinerow.control.rows import Mission, MissionConfig
-from vinerow.control.safety import SafetyConfig, wall_danger
+from vinerow.control.safety import wall_danger
 from vinerow.control.thesis import ThesisController, ThesisControllerConfig
 from vinerow.control.tracking import TrackingConfig, TrackingController
 from vinerow.control.wallfollow import WallFollower, WallFollowerConfig
 from vinerow.errors import ConfigError, InputError, InvalidCloud, PlaneNotFound
-from vinerow.estimation.filters import ConstantVelocityKalman, CVKalmanConfig, ThesisKalman, ThesisKalmanConfig
+from vinerow.estimation.filters import (
+    ConstantVelocityKalman,
+    CVKalmanConfig,
+    RowFilter,
+    ThesisKalman,
+    ThesisKalmanConfig,
+)
 from vinerow.geometry import Transform, wall_from_plane
 from vinerow.perception.laser import region_minima
 from vinerow.perception.plane import PlaneConfig, fit_plane
 from vinerow.perception.quality import QualityConfig, plane_quality
-from vinerow.records import Decision, Plane, Pose2D, RowEstimate, VelocityCommand, WallMeasurement
+from vinerow.records import (
+    ControllerName,
+    Decision,
+    FilterName,
+    MissionPhase,
+    Plane,
+    Pose2D,
+    RowEstimate,
+    StopCause,
+    VelocityCommand,
+    WallMeasurement,
+)
 
-FILTERS = ("thesis", "cv", "none")
-CONTROLLERS = ("thesis", "tracking", "mission")
+T = TypeVar("T")
+
+
+class Registry(Generic[T]):
+    """Names -> factories that build a ``T`` from a :class:`PipelineConfig` (one registry per kind).
+
+    ``needs_map`` marks the entries that follow a map of row sides
+    (``PipelineConfig.mission``): the whole-block mission, which ``vinerow
+    compare`` (single rows) does not run.
+    """
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+        self._factories: dict[str, Callable[[PipelineConfig], T]] = {}
+        self._needs_map: set[str] = set()
+
+    def register(self, name: str, factory: Callable[[PipelineConfig], T], needs_map: bool = False) -> None:
+        """Add ``name``; a name is registered once (``unregister`` it first to replace it)."""
+        if not isinstance(name, str) or not name:
+            raise ConfigError(f"a {self.kind} name must be a non-empty string, got {name!r}")
+        if name in self._factories:
+            raise ConfigError(f"{self.kind} {name!r} is already registered")
+        self._factories[name] = factory
+        if needs_map:
+            self._needs_map.add(name)
+
+    def unregister(self, name: str) -> None:
+        self.check(name)
+        del self._factories[name]
+        self._needs_map.discard(name)
+
+    def names(self, needs_map: bool | None = None) -> tuple[str, ...]:
+        """Every registered name, in registration order (only those with or without a map if ``needs_map``)."""
+        return tuple(n for n in self._factories if needs_map is None or (n in self._needs_map) == needs_map)
+
+    def needs_map(self, name: str) -> bool:
+        return name in self._needs_map
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._factories
+
+    def check(self, name: str, field: str | None = None) -> str:
+        """``name`` if registered, else :class:`ConfigError` naming the known ones (and ``field``, if given)."""
+        if not isinstance(name, str) or name not in self._factories:
+            where = f"{field}: " if field else ""
+            known = ", ".join(self._factories)
+            raise ConfigError(f"{where}unknown {self.kind} {name!r}; known {self.kind}s: {known}")
+        return name
+
+    def create(self, name: str, config: PipelineConfig) -> T:
+        return self._factories[self.check(name)](config)
 
 
 @dataclass(frozen=True)
@@ -49,13 +124,14 @@ class PipelineConfig:
 
     plane: PlaneConfig = field(default_factory=PlaneConfig)  # B.3 crop and RANSAC
     mount: CameraMount = field(default_factory=CameraMount)  # camera optical frame -> base_link
-    filter: str = "thesis"  # "thesis" (B.7) | "cv" (constant velocity, gated) | "none" (raw walls, as B.4)
-    controller: str = "thesis"  # "thesis" (B.4) | "tracking" | "mission" (tracking + row ends + headland turns)
+    filter: str = FilterName.THESIS  # a name in FILTERS: thesis (B.7), cv (constant velocity, gated), none (as B.4)
+    # a name in CONTROLLERS: thesis (B.4), tracking, mission (tracking + row ends + headland turns)
+    controller: str = ControllerName.THESIS
     thesis_filter: ThesisKalmanConfig = field(default_factory=ThesisKalmanConfig)
     cv_filter: CVKalmanConfig = field(default_factory=CVKalmanConfig)
     thesis_controller: ThesisControllerConfig = field(default_factory=ThesisControllerConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
-    mission: MissionConfig | None = None  # required for controller="mission"
+    mission: MissionConfig | None = None  # required by a controller that needs a map (controller="mission")
     min_inliers: int = 200  # a plane with fewer inliers is "no measurement" (not in the thesis)
     max_wall_tilt_deg: float = 30.0  # a plane whose normal is further than this from horizontal is not a wall
     # a plane whose inliers cover less than this fraction of the view along the row is "no measurement"
@@ -68,41 +144,71 @@ class PipelineConfig:
     quality: QualityConfig = field(default_factory=QualityConfig)
 
     def __post_init__(self) -> None:
-        if self.filter not in FILTERS:
-            raise ConfigError(f"PipelineConfig.filter must be one of {FILTERS}, got {self.filter!r}")
-        if self.controller not in CONTROLLERS:
-            raise ConfigError(f"PipelineConfig.controller must be one of {CONTROLLERS}, got {self.controller!r}")
-        if self.controller == "mission" and not isinstance(self.mission, MissionConfig):
-            raise ConfigError("PipelineConfig.controller='mission' needs PipelineConfig.mission (a MissionConfig)")
-        if isinstance(self.min_inliers, bool) or not isinstance(self.min_inliers, int) or self.min_inliers < 3:
-            raise ConfigError(f"PipelineConfig.min_inliers must be an integer >= 3, got {self.min_inliers!r}")
-        if not 0 < self.max_wall_tilt_deg <= 90:
-            raise ConfigError(f"PipelineConfig.max_wall_tilt_deg must be in (0, 90], got {self.max_wall_tilt_deg!r}")
+        FILTERS.check(self.filter, "PipelineConfig.filter")
+        CONTROLLERS.check(self.controller, "PipelineConfig.controller")
+        if CONTROLLERS.needs_map(self.controller) and not isinstance(self.mission, MissionConfig):
+            raise ConfigError(f"PipelineConfig.controller={self.controller!r} needs PipelineConfig.mission "
+                              "(a MissionConfig)")
+        check_integer(self.min_inliers, "PipelineConfig.min_inliers", minimum=3)
+        check_in_range(self.max_wall_tilt_deg, "PipelineConfig.max_wall_tilt_deg", 0.0, 90.0, low_open=True)
         for name in ("min_coverage", "entry_min_coverage"):
             value = getattr(self, name)
-            if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                                          and 0.0 <= value <= 1.0):
-                raise ConfigError(f"PipelineConfig.{name} must be in [0, 1] or None, got {value!r}")
+            if value is not None:
+                check_in_range(value, f"PipelineConfig.{name} (or None)", 0.0, 1.0)
         for name, kind in (("quality", QualityConfig), ("plane", PlaneConfig), ("mount", CameraMount),
                            ("thesis_filter", ThesisKalmanConfig),
                            ("cv_filter", CVKalmanConfig), ("thesis_controller", ThesisControllerConfig),
                            ("tracking", TrackingConfig)):
-            if not isinstance(getattr(self, name), kind):
-                raise ConfigError(f"PipelineConfig.{name} must be a {kind.__name__}")
-        side = (self.mission.tracking if self.controller == "mission" and self.mission is not None
+            check_instance(getattr(self, name), f"PipelineConfig.{name}", kind)
+        side = (self.mission.tracking if self.mission is not None and CONTROLLERS.needs_map(self.controller)
                 else self.tracking).wall_side
-        if self.filter == "cv" and self.controller != "thesis" and self.cv_filter.wall_side != side:
+        if (self.filter == FilterName.CV and self.controller != ControllerName.THESIS
+                and self.cv_filter.wall_side != side):
             raise ConfigError(f"PipelineConfig.cv_filter.wall_side is {self.cv_filter.wall_side!r} but the controller "
                               f"follows a wall on the {side}")
 
-    @property
-    def safety(self) -> SafetyConfig:
-        """The safety limits of the selected controller."""
-        if self.controller == "thesis":
-            return self.thesis_controller.safety
-        if self.controller == "mission" and self.mission is not None:
-            return self.mission.tracking.safety
-        return self.tracking.safety
+
+def _slow_on_sigma(config: PipelineConfig, tracking: TrackingConfig) -> TrackingConfig:
+    """The tracking settings for the chosen filter.
+
+    The thesis filter's covariance is not in physical units (Q, R tuned by hand): do not slow on it.
+    """
+    return replace(tracking, slow_sigma_m=None) if config.filter == FilterName.THESIS else tracking
+
+
+def _thesis_controller(config: PipelineConfig) -> RowController:
+    return ThesisController(config.thesis_controller)
+
+
+def _tracking_controller(config: PipelineConfig) -> RowController:
+    return TrackingController(_slow_on_sigma(config, config.tracking))
+
+
+def _mission_controller(config: PipelineConfig) -> RowController:
+    mission = check_instance(config.mission, "PipelineConfig.mission", MissionConfig)
+    return Mission(replace(mission, tracking=_slow_on_sigma(config, mission.tracking)))
+
+
+def _thesis_filter(config: PipelineConfig) -> RowFilter | None:
+    return ThesisKalman(config.thesis_filter)
+
+
+def _cv_filter(config: PipelineConfig) -> RowFilter | None:
+    return ConstantVelocityKalman(config.cv_filter)
+
+
+def _no_filter(config: PipelineConfig) -> RowFilter | None:
+    return None  # the controller gets the raw walls, as B.4
+
+
+CONTROLLERS: Registry[RowController] = Registry("controller")
+CONTROLLERS.register(ControllerName.THESIS, _thesis_controller)
+CONTROLLERS.register(ControllerName.TRACKING, _tracking_controller)
+CONTROLLERS.register(ControllerName.MISSION, _mission_controller, needs_map=True)
+FILTERS: Registry[RowFilter | None] = Registry("filter")
+FILTERS.register(FilterName.THESIS, _thesis_filter)
+FILTERS.register(FilterName.CV, _cv_filter)
+FILTERS.register(FilterName.NONE, _no_filter)
 
 
 @dataclass(frozen=True)
@@ -118,8 +224,9 @@ class FrameResult:
     reason: str
     error: str
     row_side: int | None = None  # mission only: index of the row side being followed or turned into
-    phase: str = ""  # mission only: "follow", "turn", "done", ...
+    phase: MissionPhase | Literal[""] = ""  # mission only ("" otherwise)
     coverage: float | None = None  # fraction of the view along the row covered by the plane's inliers
+    cause: StopCause | None = None  # why the controller stopped (decision STOP), else None
 
 
 class RowPipeline:
@@ -138,30 +245,12 @@ class RowPipeline:
         self.reset()
 
     def reset(self) -> None:
-        """Fresh filter and controller (a new run)."""
+        """Fresh filter and controller (a new run), built by name from :data:`FILTERS` and :data:`CONTROLLERS`."""
         c = self.config
         self._last_s: float | None = None
-        self._phase = ""
-        self.filter: ThesisKalman | ConstantVelocityKalman | None = None
-        if c.filter == "thesis":
-            self.filter = ThesisKalman(c.thesis_filter)
-        elif c.filter == "cv":
-            self.filter = ConstantVelocityKalman(c.cv_filter)
-        tracking = c.tracking
-        if c.filter == "thesis":
-            # the thesis filter's covariance is not in physical units (Q, R tuned by hand): do not slow on it
-            tracking = replace(tracking, slow_sigma_m=None)
-        self.controller: ThesisController | TrackingController | Mission
-        if c.controller == "thesis":
-            self.controller = ThesisController(c.thesis_controller)
-        elif c.controller == "tracking":
-            self.controller = TrackingController(tracking)
-        else:
-            assert c.mission is not None
-            mission = c.mission
-            if c.filter == "thesis":
-                mission = replace(mission, tracking=replace(mission.tracking, slow_sigma_m=None))
-            self.controller = Mission(mission)
+        self._phase: MissionPhase | None = None
+        self.filter: RowFilter | None = FILTERS.create(c.filter, c)
+        self.controller: RowController = CONTROLLERS.create(c.controller, c)
 
     def reset_filter(self) -> None:
         """Forget the filter's state only (for example when a new row side starts)."""
@@ -179,7 +268,7 @@ class RowPipeline:
             return None, None, f"{type(exc).__name__}: {exc}"
         wall, error = self._wall(plane, stamp_s)
         min_cov = self.config.min_coverage
-        if min_cov is not None and isinstance(self.controller, Mission) and self.controller.entering:
+        if min_cov is not None and self.controller.entering:
             entry = self.config.entry_min_coverage
             min_cov = min_cov if entry is None else min(min_cov, entry)
         if wall is not None and min_cov is not None:
@@ -211,7 +300,7 @@ class RowPipeline:
     ) -> FrameResult:
         """A camera frame ``(H, W, 3)`` or ``(N, 3)`` in the camera optical frame -> command.
 
-        ``pose`` (odometry, base_link in odom) is needed by the mission controller only.
+        ``pose`` (odometry, base_link in odom) is needed by the mission controller, used by the tracking one.
         ``obstacle_ahead_m``: free distance ahead from a forward sensor, if any (the side
         camera cannot see the robot's path); closer than the safety limit stops the robot.
         """
@@ -250,34 +339,23 @@ class RowPipeline:
         pose: Pose2D | None,
         obstacle_ahead_m: float | None = None,
     ) -> FrameResult:
-        c = self.config
         usable = wall
-        if wall is not None:
-            reason, _ = wall_danger(wall, c.safety)
+        safety = self.controller.safety
+        if wall is not None and safety is not None:
+            reason, _ = wall_danger(wall, safety)
             if reason:
                 usable = None  # the filter never sees absurd or dangerous walls; the controller does
                 error = reason
-        if self.filter is not None and self._phase in ("turn", "enter"):
+        if self.filter is not None and self._phase in (MissionPhase.TURN, MissionPhase.ENTER):
             # no filter memory across a headland: while turning or entering, the estimate is the raw plane
             # (the planes seen in a turn are row ends and posts; their history would corrupt the next row)
             self.filter.reset()
         # the odometry pose, when given, makes the robot's own motion a known input of the CV filter's prediction
         estimate = self.filter.update(usable, stamp_s, odom=pose) if self.filter is not None else None
-        row_side: int | None = None
-        phase = ""
-        if isinstance(self.controller, Mission):
-            if pose is None:
-                raise InputError("the mission controller needs the odometry pose with every frame")
-            m = self.controller.step(estimate, wall, pose, stamp_s, obstacle_ahead_m)
-            out = ControlOutput(m.command, m.decision, m.reason)
-            row_side, phase = m.row_side, m.phase
-            self._phase = phase
-            if m.reset_filter:
-                self.reset_filter()
-        elif isinstance(self.controller, TrackingController):
-            out = self.controller.step(estimate, wall, stamp_s, obstacle_ahead_m, odom=pose)
-        else:
-            out = self.controller.step(estimate, wall, stamp_s, obstacle_ahead_m)
+        out = self.controller.step(ControlInputs(estimate, wall, stamp_s, obstacle_ahead_m, pose))
+        self._phase = out.phase
+        if out.reset_filter:
+            self.reset_filter()
         return FrameResult(
             stamp_s=stamp_s,
             plane=plane,
@@ -287,8 +365,9 @@ class RowPipeline:
             decision=out.decision,
             reason=out.reason,
             error=error,
-            row_side=row_side,
-            phase=phase,
+            row_side=out.row_side,
+            phase=out.phase or "",
+            cause=out.cause,
         )
 
 
@@ -304,8 +383,8 @@ class LaserWallFollower:
 
     def process_scan(self, ranges: ArrayLike, stamp_s: float) -> ControlOutput:
         c = self.follower.config
-        self.follower.update_regions(region_minima(ranges, c.max_range_m, faithful=c.faithful), stamp_s)
-        return self.follower.command(stamp_s)
+        regions = region_minima(ranges, c.max_range_m, faithful=c.faithful)
+        return self.follower.step(ControlInputs(None, None, stamp_s, regions=regions))
 
     def tick(self, stamp_s: float) -> ControlOutput:
-        return self.follower.command(stamp_s)
+        return self.follower.step(ControlInputs(None, None, stamp_s))

@@ -16,12 +16,63 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
-WALL_SIDES = ("right", "left")  # which side of the robot the followed wall is on (the camera looks there)
+class WallSide(enum.StrEnum):
+    """Which side of the robot the followed wall is on (the camera looks there)."""
+
+    RIGHT = "right"
+    LEFT = "left"
 
 
 def wall_side_sign(wall_side: str) -> float:
     """+1 for a wall on the right, -1 on the left: the sign a move to the robot's left has on the distance to it."""
-    return 1.0 if wall_side == "right" else -1.0
+    return 1.0 if wall_side == WallSide.RIGHT else -1.0
+
+
+class DistanceSource(enum.StrEnum):
+    """Which distance of a :class:`WallMeasurement` the filters and the thesis controller use."""
+
+    PERPENDICULAR = "perpendicular"  # distance_m: vinerow's, at the camera's height
+    THESIS = "thesis"  # thesis_distance_m: |p_base| as B.4 line 79 computes it
+
+
+class ControllerName(enum.StrEnum):
+    """The built-in row controllers (``pipeline.CONTROLLERS`` maps each to its factory)."""
+
+    THESIS = "thesis"  # B.4 hysteresis controller
+    TRACKING = "tracking"  # continuous tracking controller
+    MISSION = "mission"  # tracking + row ends + headland turns over every row side
+
+
+class FilterName(enum.StrEnum):
+    """The built-in row filters (``pipeline.FILTERS`` maps each to its factory)."""
+
+    THESIS = "thesis"  # B.7 Kalman filter
+    CV = "cv"  # constant-velocity Kalman filter with a chi-square gate
+    NONE = "none"  # raw walls, as B.4
+
+
+class MissionPhase(enum.StrEnum):
+    """Phases of the whole-block mission (``control.rows.Mission``)."""
+
+    ENTER = "enter"  # driving along a side's line by odometry until the camera sees its face
+    FOLLOW = "follow"  # the tracking controller follows the face
+    TURN = "turn"  # headland turn into the next side
+    DONE = "done"  # every side followed
+    STOPPED = "stopped"  # a side's face was never found
+
+
+class StopCause(enum.StrEnum):
+    """Why a controller stopped (``ControlOutput.cause``); the human text is in its ``reason``."""
+
+    OBSTACLE = "obstacle"  # the forward sensor sees something closer than the safety limit
+    OBSTACLE_SENSOR_INVALID = "obstacle_sensor_invalid"  # the forward sensor reports NaN
+    TOO_CLOSE = "too_close"  # a wall (raw or filtered) closer than the safety limit
+    NO_MEASUREMENT_YET = "no_measurement_yet"  # never seen the wall: do not start blind
+    BLIND_DISTANCE = "blind_distance"  # driven too far without a measurement
+    BLIND_TIMEOUT = "blind_timeout"  # too long without a measurement
+    SCAN_TIMEOUT = "scan_timeout"  # the laser wall follower got no scan (yet, or for too long)
+    SIDE_NOT_FOUND = "side_not_found"  # the mission never saw a row side's face
+    MISSION_COMPLETE = "mission_complete"  # every row side followed
 
 
 class SteeringMode(enum.StrEnum):

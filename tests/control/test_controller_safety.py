@@ -7,6 +7,7 @@ import math
 import pytest
 
 from support import wall
+from vinerow.control.interface import ControlInputs
 from vinerow.control.thesis import ThesisController
 from vinerow.control.tracking import TrackingController
 from vinerow.records import Decision
@@ -18,8 +19,8 @@ CONTROLLERS = [ThesisController, TrackingController]
 @pytest.mark.parametrize(("ahead", "stops"), [(0.5, True), (math.nan, True), (3.0, False), (math.inf, False)])
 def test_obstacle_ahead_from_a_forward_sensor(controller: type, ahead: float, stops: bool) -> None:
     ctl = controller()
-    ctl.step(None, wall(0.6, 0.0), 0.0)
-    out = ctl.step(None, wall(0.6, 0.0), 0.1, obstacle_ahead_m=ahead)
+    ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.0))
+    out = ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.1, obstacle_ahead_m=ahead))
     assert (out.decision is Decision.STOP) is stops
     if stops:
         assert out.command.is_zero
@@ -29,9 +30,9 @@ def test_obstacle_ahead_from_a_forward_sensor(controller: type, ahead: float, st
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_a_single_too_close_frame_does_not_stop(controller: type) -> None:
     ctl = controller()
-    ctl.step(None, wall(0.6, 0.0), 0.0)
-    out = ctl.step(None, wall(0.2, 0.0), 1 / 30)
+    ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.0))
+    out = ctl.step(ControlInputs(None, wall(0.2, 0.0), 1 / 30))
     assert out.decision is not Decision.STOP
     assert "1 of 3" in out.reason
-    out = ctl.step(None, wall(0.6, 0.0), 2 / 30)
+    out = ctl.step(ControlInputs(None, wall(0.6, 0.0), 2 / 30))
     assert out.decision is not Decision.STOP

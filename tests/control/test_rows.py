@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from support import wall
+from vinerow.control.interface import ControlInputs
 from vinerow.control.rows import (
     Mission,
     MissionConfig,
@@ -20,7 +21,7 @@ from vinerow.control.rows import (
     TurnConfig,
     dubins_path,
 )
-from vinerow.control.tracking import TrackingConfig
+from vinerow.control.tracking import GapConfig, TrackingConfig
 from vinerow.errors import ConfigError, InputError
 from vinerow.estimation.filters import ConstantVelocityKalman
 from vinerow.records import Decision, Pose2D
@@ -153,7 +154,7 @@ def run_mission(gaps: list[tuple[float, float]], rng: np.random.Generator, durat
         m = _measure(x, y, yaw, gaps, **camera)
         w = None if m is None else wall(m[0] + rng.normal(0, 0.004), m[1] + rng.normal(0, 0.3), t)
         est = kf.update(w, t)
-        out = mission.step(est, w, Pose2D(ox, oy, oyaw), t)
+        out = mission.step(ControlInputs(est, w, t, pose=Pose2D(ox, oy, oyaw)))
         if out.reset_filter:
             kf.reset()
         log.append((t, x, y, yaw, out.phase, out.row_side, out.decision))
@@ -198,7 +199,7 @@ def test_mission_says_which_side_and_stops_at_the_end(rng: np.random.Generator) 
     assert sides_seen[0] == 0
     assert 1 in sides_seen
     assert log[-1][6] is Decision.STOP
-    out = mission.step(None, None, Pose2D(0, 0, 0), 1e6)
+    out = mission.step(ControlInputs(None, None, 1e6, pose=Pose2D(0, 0, 0)))
     assert out.phase == "done"
     assert out.command.is_zero
     assert "complete" in out.reason
@@ -215,11 +216,11 @@ def test_mission_config_checks() -> None:
     with pytest.raises(ConfigError):
         TurnConfig(turn_radius_factor=0.5)
     m = Mission(MissionConfig(sides=(side,)))
-    m.step(None, None, Pose2D(), 1.0)
+    m.step(ControlInputs(None, None, 1.0, pose=Pose2D()))
     with pytest.raises(InputError):
-        m.step(None, None, Pose2D(), 0.5)
+        m.step(ControlInputs(None, None, 0.5, pose=Pose2D()))
     with pytest.raises(InputError):
-        m.step(None, None, Pose2D(math.nan, 0, 0), 2.0)
+        m.step(ControlInputs(None, None, 2.0, pose=Pose2D(math.nan, 0, 0)))
 
 
 def test_mission_is_entering_until_it_is_entry_zone_m_into_the_side() -> None:
@@ -228,12 +229,12 @@ def test_mission_is_entering_until_it_is_entry_zone_m_into_the_side() -> None:
     assert mission.phase == "enter"
     assert mission.entering
     seen = wall(0.6, 0.0, 0.0)
-    mission.step(None, seen, Pose2D(0.2, FACE_A + 0.6, 0.0), 0.0)
+    mission.step(ControlInputs(None, seen, 0.0, pose=Pose2D(0.2, FACE_A + 0.6, 0.0)))
     assert mission.phase == "follow"
     assert mission.entering  # 0.2 m into the side
-    mission.step(None, seen, Pose2D(0.9, FACE_A + 0.6, 0.0), 1.0)
+    mission.step(ControlInputs(None, seen, 1.0, pose=Pose2D(0.9, FACE_A + 0.6, 0.0)))
     assert mission.entering
-    mission.step(None, seen, Pose2D(1.1, FACE_A + 0.6, 0.0), 2.0)
+    mission.step(ControlInputs(None, seen, 2.0, pose=Pose2D(1.1, FACE_A + 0.6, 0.0)))
     assert not mission.entering  # past the entry zone: partial planes are row ends and gap edges again
     with pytest.raises(ConfigError):
         MissionConfig(sides=(side,), entry_zone_m=0.0)
@@ -247,7 +248,7 @@ def test_mission_stops_when_the_next_side_is_never_seen(rng: np.random.Generator
     x, dt = 0.0, 1 / 30
     out = None
     for k in range(3000):
-        out = mission.step(None, None, Pose2D(x, 0.6, 0.0), k * dt)
+        out = mission.step(ControlInputs(None, None, k * dt, pose=Pose2D(x, 0.6, 0.0)))
         x += out.command.vx_mps * dt
         if out.phase == "stopped":
             break
@@ -271,7 +272,7 @@ def test_map_aided_row_end_fires_after_one_metre_near_the_known_end() -> None:
 
 def test_mission_stops_for_an_obstacle_ahead() -> None:
     m = Mission(MissionConfig(sides=(RowSide((0.0, 0.0), (20.0, 0.0)),)))
-    out = m.step(None, wall(0.6, 0.0), Pose2D(0.0, 0.6, 0.0), 0.0, obstacle_ahead_m=0.3)
+    out = m.step(ControlInputs(None, wall(0.6, 0.0), 0.0, obstacle_ahead_m=0.3, pose=Pose2D(0.0, 0.6, 0.0)))
     assert out.decision is Decision.STOP
     assert "in front" in out.reason
 
@@ -294,18 +295,20 @@ def test_a_face_too_close_to_see_beyond_a_gap_is_not_a_row_end(rng: np.random.Ge
     Row anchoring off: the face here is 0.2 m off the map beyond the gap, which the anchoring would carry into the
     next row's entry, where this synthetic camera is blind below 0.46 m.
     """
-    old = MissionConfig(sides=_sides(), tracking=TrackingConfig(search_after_m=None),
+    old = MissionConfig(sides=_sides(), tracking=TrackingConfig(gaps=GapConfig(search_after_m=None)),
                         row_end=RowEndConfig(max_early_end_m=None), anchor_length_m=None)
     mission, _ = run_mission([(6.0, 9.0)], rng, config=old, **BLIND_FACE)
     assert mission.row_ends
     assert mission.row_ends[0].progress_m < 7.0  # before the fix: the gap taken for the end
     # the map guard alone: no false end (no turn through the canopy), the controller stops at its blind limit
-    guard = MissionConfig(sides=_sides(), tracking=TrackingConfig(search_after_m=None), anchor_length_m=None)
+    guard = MissionConfig(sides=_sides(), tracking=TrackingConfig(gaps=GapConfig(search_after_m=None)),
+                          anchor_length_m=None)
     mission, log = run_mission([(6.0, 9.0)], rng, config=guard, **BLIND_FACE)
     assert not mission.row_ends
     assert log[-1][6] is Decision.STOP
     assert log[-1][4] == "follow"
-    assert "lost row" in mission.step(None, None, Pose2D(log[-1][1], log[-1][2], log[-1][3]), 1e4).reason
+    last = Pose2D(log[-1][1], log[-1][2], log[-1][3])
+    assert "lost row" in mission.step(ControlInputs(None, None, 1e4, pose=last)).reason
     # the defaults: blind longer than a gap, the robot moves away from the face, sees it again and goes on
     mission, log = run_mission([(6.0, 9.0)], rng, config=MissionConfig(sides=_sides(), anchor_length_m=None),
                                **BLIND_FACE)

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from support import wall
 from vinerow.config import CameraMount
+from vinerow.control.interface import ControlInputs
 from vinerow.control.safety import SafetyConfig
 from vinerow.control.thesis import ThesisController, ThesisControllerConfig, nx_from_heading
 from vinerow.errors import ConfigError, InputError
@@ -127,7 +128,7 @@ def test_commands_are_the_motion_commands_methods() -> None:
     }
     for i, ((d, nx), expected) in enumerate(cases.items()):
         heading = -math.degrees(math.asin(nx))
-        out = ctl.step(None, wall(d, heading), 0.1 * i)
+        out = ctl.step(ControlInputs(None, wall(d, heading), 0.1 * i))
         c = out.command
         assert (c.vx_mps, c.vy_mps, c.wz_radps) == pytest.approx(expected), (d, nx, out.reason)
         # one field per command: a fresh Twist each callback (B.4 line 68), nothing carried over
@@ -163,25 +164,25 @@ def test_rotation_sign_fix_for_nonzero_nx_des() -> None:
 def test_uses_filtered_estimate_when_measured() -> None:
     ctl = ThesisController()
     est = RowEstimate(stamp_s=0.0, distance_m=0.8, heading_deg=0.0)
-    out = ctl.step(est, wall(0.6, 0.0), 0.0)
+    out = ctl.step(ControlInputs(est, wall(0.6, 0.0), 0.0))
     assert out.decision is Decision.GO_CLOSER
     assert "filtered" in out.reason
 
 
 def test_distance_source_thesis_uses_p_base() -> None:
     ctl = ThesisController(ThesisControllerConfig(distance_source="thesis"))
-    out = ctl.step(None, wall(0.6, 0.0), 0.0)  # |p_base| = 0.92 m > 0.6: the listing always goes closer
+    out = ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.0))  # |p_base| = 0.92 m > 0.6: the listing always goes closer
     assert out.decision is Decision.GO_CLOSER
 
 
 def test_no_measurement_slows_then_stops_after_the_blind_distance() -> None:
     ctl = ThesisController(ThesisControllerConfig(safety=SafetyConfig(max_blind_distance_m=0.5)))
-    assert ctl.step(None, None, 0.0).decision is Decision.STOP  # nothing seen yet: do not start blind
-    ctl.step(None, wall(0.6, 0.0), 0.1)
+    assert ctl.step(ControlInputs(None, None, 0.0)).decision is Decision.STOP  # nothing seen yet: do not start blind
+    ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.1))
     t, decisions = 0.1, []
     for _ in range(200):
         t += 1 / 30
-        out = ctl.step(RowEstimate(stamp_s=t, distance_m=0.6, heading_deg=0.0, measured=False), None, t)
+        out = ctl.step(ControlInputs(RowEstimate(stamp_s=t, distance_m=0.6, heading_deg=0.0, measured=False), None, t))
         decisions.append(out.decision)
         assert out.command.vx_mps <= 0.1 + 1e-12
     assert decisions[0] is Decision.SLOW
@@ -203,20 +204,20 @@ def test_no_measurement_slows_then_stops_after_the_blind_distance() -> None:
 )
 def test_dangerous_and_absurd_walls(d: float, h: float, decision: Decision, text: str) -> None:
     ctl = ThesisController()
-    ctl.step(None, wall(0.6, 0.0), 0.0)
+    ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.0))
     for k in range(3):  # a too-close wall must persist for SafetyConfig.too_close_frames frames
-        out = ctl.step(None, wall(d, h), 0.1 + k / 30)
+        out = ctl.step(ControlInputs(None, wall(d, h), 0.1 + k / 30))
     assert out.decision is decision
     assert text in out.reason
 
 
 def test_time_backwards_and_bad_config() -> None:
     ctl = ThesisController()
-    ctl.step(None, wall(0.6, 0.0), 1.0)
+    ctl.step(ControlInputs(None, wall(0.6, 0.0), 1.0))
     with pytest.raises(InputError):
-        ctl.step(None, wall(0.6, 0.0), 0.5)
+        ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.5))
     with pytest.raises(InputError):
-        ctl.step(None, None, math.nan)
+        ctl.step(ControlInputs(None, None, math.nan))
     for bad in (dict(d_in_m=0.2), dict(nx_in=-1.0), dict(distance_source="x"), dict(nx_des=2.0)):
         with pytest.raises(ConfigError):
             ThesisControllerConfig(**bad)  # type: ignore[arg-type]
@@ -231,7 +232,7 @@ def test_time_backwards_and_bad_config() -> None:
 def test_commands_are_bounded_and_finite(seq) -> None:
     ctl = ThesisController()
     for i, m in enumerate(seq):
-        out = ctl.step(None, None if m is None else wall(m[0], m[1]), i / 30)
+        out = ctl.step(ControlInputs(None, None if m is None else wall(m[0], m[1]), i / 30))
         c = out.command
         assert all(math.isfinite(v) for v in (c.vx_mps, c.vy_mps, c.wz_radps))
         assert abs(c.vx_mps) <= 0.2

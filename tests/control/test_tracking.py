@@ -10,8 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from support import wall
+from vinerow.control.interface import ControlInputs
 from vinerow.control.safety import SafetyConfig
-from vinerow.control.tracking import TrackingConfig, TrackingController
+from vinerow.control.tracking import GapConfig, TrackingConfig, TrackingController, TrackingLawConfig
 from vinerow.errors import ConfigError, InputError
 from vinerow.estimation.filters import ConstantVelocityKalman
 from vinerow.records import Decision, Pose2D, RowEstimate
@@ -54,7 +55,7 @@ def closed_loop(
             if not seen and gap_plane_m is not None and x > gap[0] + 0.4:  # something else seen through the gap
                 m = wall(gap_plane_m + rng.normal(0, 0.01), 8.0 + rng.normal(0, 3.0), t)
             est = kf.update(m, t)
-            out = ctl.step(est, m, t)
+            out = ctl.step(ControlInputs(est, m, t))
             latest = (out.command.vx_mps, out.command.wz_radps)
             log.append((t, x, y, yaw, out.decision, out.command))
         if i % 30 == 0:  # vehicle tick, 10 Hz: apply the command received one tick earlier
@@ -114,12 +115,12 @@ def test_a_plane_seen_through_a_gap_is_not_taken_for_the_face(rng: np.random.Gen
 
 def test_signs_right_and_left_walls() -> None:
     right = TrackingController(TrackingConfig())
-    out = right.step(None, wall(0.8, 0.0), 0.0)  # too far from a wall on the right: turn right
+    out = right.step(ControlInputs(None, wall(0.8, 0.0), 0.0))  # too far from a wall on the right: turn right
     assert out.command.wz_radps < 0
-    out = TrackingController(TrackingConfig()).step(None, wall(0.6, 5.0), 0.0)  # nose away: turn back right
+    out = TrackingController(TrackingConfig()).step(ControlInputs(None, wall(0.6, 5.0), 0.0))  # nose away: back right
     assert out.command.wz_radps < 0
     left = TrackingController(TrackingConfig(wall_side="left"))
-    assert left.step(None, wall(0.8, 0.0), 0.0).command.wz_radps > 0
+    assert left.step(ControlInputs(None, wall(0.8, 0.0), 0.0)).command.wz_radps > 0
 
 
 def test_steering_limit_2wd_and_4wd_matches_the_vehicle_kinematics() -> None:
@@ -129,20 +130,20 @@ def test_steering_limit_2wd_and_4wd_matches_the_vehicle_kinematics() -> None:
 
     geo = RobotGeometry()
     for mode, smode in (("2wd", SteeringMode.TWO_WD), ("4wd", SteeringMode.FOUR_WD)):
-        ctl = TrackingController(TrackingConfig(mode=mode, k_psi_per_m=50.0))
-        out = ctl.step(None, wall(0.6, 30.0), 0.0)
+        ctl = TrackingController(TrackingConfig(mode=mode, law=TrackingLawConfig(k_psi_per_m=50.0)))
+        out = ctl.step(ControlInputs(None, wall(0.6, 30.0), 0.0))
         radius = abs(turn_radius_m(smode, math.radians(30), geo))  # ICR at full lock, vehicle layer
         assert abs(out.command.wz_radps) == pytest.approx(out.command.vx_mps / radius)
 
 
 def test_stops_after_timeout_and_says_why() -> None:
     ctl = TrackingController(TrackingConfig(safety=SafetyConfig(max_blind_distance_m=1.0)))
-    assert ctl.step(None, None, 0.0).decision is Decision.STOP  # never seen the row: do not start blind
-    ctl.step(None, wall(0.6, 0.0), 0.1)
+    assert ctl.step(ControlInputs(None, None, 0.0)).decision is Decision.STOP  # never seen the row: do not start blind
+    ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.1))
     t, out = 0.1, None
     for _ in range(300):
         t += 1 / 30
-        out = ctl.step(RowEstimate(stamp_s=t, distance_m=0.6, heading_deg=0.0, measured=False), None, t)
+        out = ctl.step(ControlInputs(RowEstimate(stamp_s=t, distance_m=0.6, heading_deg=0.0, measured=False), None, t))
         if out.decision is Decision.STOP:
             break
     assert out is not None
@@ -163,9 +164,9 @@ def test_stops_after_timeout_and_says_why() -> None:
 )
 def test_absurd_distance_and_wall_in_front(d: float, h: float, decision: Decision, text: str) -> None:
     ctl = TrackingController()
-    ctl.step(None, wall(0.6, 0.0), 0.0)
+    ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.0))
     for k in range(3):  # a too-close wall must persist for SafetyConfig.too_close_frames frames
-        out = ctl.step(None, wall(d, h), (k + 1) / 30)
+        out = ctl.step(ControlInputs(None, wall(d, h), (k + 1) / 30))
     assert out.decision is decision
     assert text in out.reason
 
@@ -173,7 +174,7 @@ def test_absurd_distance_and_wall_in_front(d: float, h: float, decision: Decisio
 def test_slows_when_uncertain() -> None:
     ctl = TrackingController()
     cov = np.diag([1.0, 1.0, 1.0, 0.1**2])
-    out = ctl.step(RowEstimate(stamp_s=0.0, distance_m=0.6, heading_deg=0.0, covariance=cov), None, 0.0)
+    out = ctl.step(ControlInputs(RowEstimate(stamp_s=0.0, distance_m=0.6, heading_deg=0.0, covariance=cov), None, 0.0))
     assert out.decision is Decision.SLOW
     assert out.command.vx_mps == pytest.approx(0.5 * 0.05 / 0.1)
     assert "uncertain" in out.reason
@@ -187,9 +188,9 @@ def test_bad_inputs() -> None:
     with pytest.raises(ConfigError):
         TrackingConfig(mode="side")
     ctl = TrackingController()
-    ctl.step(None, wall(0.6, 0.0), 1.0)
+    ctl.step(ControlInputs(None, wall(0.6, 0.0), 1.0))
     with pytest.raises(InputError):
-        ctl.step(None, wall(0.6, 0.0), 0.0)
+        ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.0))
 
 
 @settings(max_examples=80, derandomize=True, deadline=None)
@@ -207,7 +208,7 @@ def test_command_limits_always_hold(speed: float, steps) -> None:
     t = 0.0
     for dt, m in steps:
         t += dt
-        out = ctl.step(None, None if m is None else wall(m[0], m[1]), t)
+        out = ctl.step(ControlInputs(None, None if m is None else wall(m[0], m[1]), t))
         c = out.command
         assert all(math.isfinite(v) for v in (c.vx_mps, c.vy_mps, c.wz_radps))
         assert 0.0 <= c.vx_mps <= speed + 1e-12
@@ -223,28 +224,28 @@ def test_command_limits_always_hold(speed: float, steps) -> None:
 def test_dead_reckoning_uses_odometry_when_given() -> None:
     """The robot really turns 5 deg in a gap (the commands said straight): odometry carries that into psi."""
     ctl = TrackingController(TrackingConfig())
-    ctl.step(None, wall(0.6, 0.0), 0.0, odom=Pose2D(0.0, 0.0, 0.0))
+    ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.0, pose=Pose2D(0.0, 0.0, 0.0)))
     yaw = math.radians(5.0)
     out = None
     for k in range(1, 31):  # 1 m blind at 1 m/s, yawed 5 deg left (away from a wall on the right)
         s = k / 30
-        out = ctl.step(None, None, s, odom=Pose2D(s * math.cos(yaw), s * math.sin(yaw), yaw))
+        out = ctl.step(ControlInputs(None, None, s, pose=Pose2D(s * math.cos(yaw), s * math.sin(yaw), yaw)))
     assert out is not None
     assert out.decision is Decision.SLOW
     assert math.degrees(ctl.psi_rad) == pytest.approx(5.0, abs=0.01)
     assert ctl.e_m == pytest.approx(math.sin(yaw) * (29 / 30), abs=0.01)  # the first odom step lacks yaw
     assert out.command.wz_radps < 0  # steering back to the line
     with pytest.raises(InputError):
-        ctl.step(None, None, 2.0, odom=(0.0, 0.0, 0.0))  # type: ignore[arg-type]
+        ctl.step(ControlInputs(None, None, 2.0, pose=(0.0, 0.0, 0.0)))  # type: ignore[arg-type]
 
 
 def test_dead_reckoning_counts_the_chassis_sliding_sideways() -> None:
     """Blind, the robot crabs 5 cm to the left (away from the wall on the right) without turning: e grows 5 cm."""
     ctl = TrackingController(TrackingConfig())
-    ctl.step(None, wall(0.6, 0.0), 0.0, odom=Pose2D(0.0, 0.0, 0.0))
+    ctl.step(ControlInputs(None, wall(0.6, 0.0), 0.0, pose=Pose2D(0.0, 0.0, 0.0)))
     for k in range(1, 11):
         s = k / 30
-        ctl.step(None, None, s, odom=Pose2D(0.3 * s, 0.15 * s, 0.0))
+        ctl.step(ControlInputs(None, None, s, pose=Pose2D(0.3 * s, 0.15 * s, 0.0)))
     assert ctl.e_m == pytest.approx(0.05, abs=1e-9)
     assert ctl.psi_rad == pytest.approx(0.0, abs=1e-12)
 
@@ -255,30 +256,31 @@ def test_a_gap_starts_from_the_averaged_heading_not_the_last_plane() -> None:
     t = 0.0
     for k in range(60):
         t = k / 30
-        ctl.step(None, wall(0.6, 0.0, t), t, odom=Pose2D(t, 0.0, 0.0))
+        ctl.step(ControlInputs(None, wall(0.6, 0.0, t), t, pose=Pose2D(t, 0.0, 0.0)))
     t += 1 / 30
-    ctl.step(None, wall(0.6, 4.0, t), t, odom=Pose2D(t, 0.0, 0.0))
+    ctl.step(ControlInputs(None, wall(0.6, 4.0, t), t, pose=Pose2D(t, 0.0, 0.0)))
     assert math.degrees(ctl.psi_rad) == pytest.approx(4.0)
     t += 1 / 30
-    ctl.step(None, None, t, odom=Pose2D(t, 0.0, 0.0))
+    ctl.step(ControlInputs(None, None, t, pose=Pose2D(t, 0.0, 0.0)))
     assert abs(math.degrees(ctl.psi_rad)) < 0.5
-    off = TrackingController(TrackingConfig(heading_memory_m=0.0))
-    off.step(None, wall(0.6, 4.0, 0.0), 0.0, odom=Pose2D(0.0, 0.0, 0.0))
-    off.step(None, None, 1 / 30, odom=Pose2D(1 / 30, 0.0, 0.0))
+    off = TrackingController(TrackingConfig(gaps=GapConfig(heading_memory_m=0.0)))
+    off.step(ControlInputs(None, wall(0.6, 4.0, 0.0), 0.0, pose=Pose2D(0.0, 0.0, 0.0)))
+    off.step(ControlInputs(None, None, 1 / 30, pose=Pose2D(1 / 30, 0.0, 0.0)))
     assert math.degrees(off.psi_rad) == pytest.approx(4.0)
 
 
 def _blind_then(ctl: TrackingController, planes: list[tuple[float, float]]) -> list[bool]:
     """2 m without planes at 0.5 m/s (odometry straight), then the given planes one a frame: followed or not."""
-    ctl.step(None, wall(0.6, 0.0, 0.0), 0.0, odom=Pose2D(0.0, 0.0, 0.0))
+    ctl.step(ControlInputs(None, wall(0.6, 0.0, 0.0), 0.0, pose=Pose2D(0.0, 0.0, 0.0)))
     t = 0.0
     for _ in range(120):
         t += 1 / 30
-        ctl.step(None, None, t, odom=Pose2D(0.5 * t, 0.0, 0.0))
+        ctl.step(ControlInputs(None, None, t, pose=Pose2D(0.5 * t, 0.0, 0.0)))
     out = []
     for d, h in planes:
         t += 1 / 30
-        out.append(ctl.step(None, wall(d, h, t), t, odom=Pose2D(0.5 * t, 0.0, 0.0)).reason.startswith("raw"))
+        step = ctl.step(ControlInputs(None, wall(d, h, t), t, pose=Pose2D(0.5 * t, 0.0, 0.0)))
+        out.append(step.reason.startswith("raw"))
     return out
 
 
@@ -313,13 +315,13 @@ def _settle_distance(log, gap_end: float, shift: float, band: float = 0.03) -> t
 def test_after_a_gap_the_recovery_gains_bring_the_robot_back_faster() -> None:
     """Beyond a 2 m gap the face is 0.15 m farther: raised gains halve the distance back onto the line.
 
-    With low base gains (2.0 and 0.6 /m, the defaults before the distance at the camera's height; the recovery is
-    off by default since the base gains are that high all the time).
+    With low base gains (2.0 and 0.6 /m; the recovery is off by default, the default gains 4.0 and 1.5 /m are
+    that high all the time).
     """
     shift = 0.15
     runs = {}
     for g in (1.0, 2.0):
-        cfg = TrackingConfig(recover_gain=g, k_psi_per_m=2.0, k_e_per_m=0.6)
+        cfg = TrackingConfig(gaps=GapConfig(recover_gain=g), law=TrackingLawConfig(k_psi_per_m=2.0, k_e_per_m=0.6))
         log = closed_loop(0.5, np.random.default_rng(5), duration_s=40.0, y0=0.6, yaw0_deg=0.0, gap=(6.0, 8.0),
                           config=cfg, shift_after_gap_m=shift)
         runs[g] = _settle_distance(log, 8.0, shift)
@@ -329,41 +331,43 @@ def test_after_a_gap_the_recovery_gains_bring_the_robot_back_faster() -> None:
 
 
 def test_recovery_gain_ramps_with_the_offset_and_ends() -> None:
-    ctl = TrackingController(TrackingConfig(recover_gain=2.0))
-    assert ctl.recovery_gain(0.2) == 1.0  # no gap yet
+    ctl = TrackingController(TrackingConfig(gaps=GapConfig(recover_gain=2.0)))
+    assert ctl.recovery.gain(0.2) == 1.0  # no gap yet
     assert _blind_then(ctl, [(0.45, 0.0)]) == [True]  # a closer parallel face after a gap: taken at once
-    c = ctl.config
-    assert ctl.recovery_gain(0.0) == 1.0
-    assert ctl.recovery_gain(0.5 * sum(c.recover_band_m)) == pytest.approx(0.5 * (1 + c.recover_gain))
-    assert ctl.recovery_gain(-0.2) == c.recover_gain
-    ctl.step(None, wall(0.6, 0.0, 10.0), 10.0)  # on the line: the recovery ends
-    assert ctl.recovery_gain(0.2) == 1.0
+    c = ctl.config.gaps
+    assert ctl.recovery.gain(0.0) == 1.0
+    assert ctl.recovery.gain(0.5 * sum(c.recover_band_m)) == pytest.approx(0.5 * (1 + c.recover_gain))
+    assert ctl.recovery.gain(-0.2) == c.recover_gain
+    ctl.step(ControlInputs(None, wall(0.6, 0.0, 10.0), 10.0))  # on the line: the recovery ends
+    assert ctl.recovery.gain(0.2) == 1.0
 
 
 def test_blind_longer_than_a_gap_searches_away_from_the_face() -> None:
     for side, sign in (("right", 1.0), ("left", -1.0)):
         cfg = TrackingConfig(wall_side=side, safety=SafetyConfig(max_blind_distance_m=6.0))
         ctl = TrackingController(cfg)
-        ctl.step(None, wall(0.6, 0.0, 0.0), 0.0, odom=Pose2D(0.0, 0.0, 0.0))
+        ctl.step(ControlInputs(None, wall(0.6, 0.0, 0.0), 0.0, pose=Pose2D(0.0, 0.0, 0.0)))
         t, outs = 0.0, []
-        while ctl._watch.blind_distance_m < cfg.search_after_m + 0.5:  # commanded distance, 0.25 m/s
+        gaps = cfg.gaps
+        assert gaps.search_after_m is not None
+        while ctl._watch.blind_distance_m < gaps.search_after_m + 0.5:  # commanded distance, 0.25 m/s
             t += 1 / 30
             blind = ctl._watch.blind_distance_m
-            outs.append(ctl.step(None, None, t, odom=Pose2D(0.25 * t, 0.0, 0.0)))
-            if blind + 0.25 / 30 < cfg.search_after_m:
+            outs.append(ctl.step(ControlInputs(None, None, t, pose=Pose2D(0.25 * t, 0.0, 0.0))))
+            if blind + 0.25 / 30 < gaps.search_after_m:
                 assert "searching" not in outs[-1].reason  # a gap: straight on
-        assert ctl.search_m == pytest.approx(cfg.search_rate * 0.5, abs=0.01)
+        assert ctl.recovery.search_m == pytest.approx(gaps.search_rate * 0.5, abs=0.01)
         assert "searching" in outs[-1].reason
         assert sign * outs[-1].command.wz_radps > 0  # turning away from the face
-        ctl.step(None, wall(0.6, 0.0, t + 0.1), t + 0.1, odom=Pose2D(0.25 * t, 0.0, 0.0))
-        assert ctl.search_m == 0.0
+        ctl.step(ControlInputs(None, wall(0.6, 0.0, t + 0.1), t + 0.1, pose=Pose2D(0.25 * t, 0.0, 0.0)))
+        assert ctl.recovery.search_m == 0.0
 
 
 def test_recovery_and_search_config_checks() -> None:
     for bad in ({"recover_gain": 0.5}, {"recover_band_m": (0.06, 0.02)}, {"recover_band_m": (0.0, math.inf)},
                 {"search_after_m": 0.0}, {"search_rate": -1.0}, {"recover_max_m": math.nan}):
         with pytest.raises(ConfigError):
-            TrackingConfig(**bad)  # type: ignore[arg-type]
+            GapConfig(**bad)  # type: ignore[arg-type]
 
 
 def test_a_known_row_direction_replaces_the_memory_in_gaps_when_they_agree() -> None:
@@ -376,9 +380,9 @@ def test_a_known_row_direction_replaces_the_memory_in_gaps_when_they_agree() -> 
         t = 0.0
         for k in range(90):  # 1.5 m at 0.5 m/s along x; the planes say the robot is yawed 2 deg off the face
             t = k / 30
-            ctl.step(None, wall(0.6, 2.0, t), t, odom=Pose2D(0.5 * t, 0.0, 0.0) if odom else None)
+            ctl.step(ControlInputs(None, wall(0.6, 2.0, t), t, pose=Pose2D(0.5 * t, 0.0, 0.0) if odom else None))
         t += 1 / 30
-        ctl.step(None, None, t, odom=Pose2D(0.5 * t, 0.0, 0.0) if odom else None)
+        ctl.step(ControlInputs(None, None, t, pose=Pose2D(0.5 * t, 0.0, 0.0) if odom else None))
         return math.degrees(ctl.psi_rad)
 
     assert psi_in_gap(None) == pytest.approx(2.0, abs=0.1)  # the remembered face direction

@@ -20,7 +20,6 @@ from vinerow.estimation.filters import (
     cv_process_noise,
     kf_predict,
     kf_update,
-    make_filter,
     motion_input,
     thesis_transition,
 )
@@ -243,13 +242,6 @@ def test_non_finite_input_is_refused(factory, d: float, h: float, s: float) -> N
 def test_bad_configs_are_refused(make) -> None:
     with pytest.raises(ConfigError):
         make()
-
-
-def test_make_filter() -> None:
-    assert isinstance(make_filter("thesis", ThesisKalmanConfig(), CVKalmanConfig()), ThesisKalman)
-    assert isinstance(make_filter("cv", ThesisKalmanConfig(), CVKalmanConfig()), ConstantVelocityKalman)
-    with pytest.raises(ConfigError):
-        make_filter("ukf", ThesisKalmanConfig(), CVKalmanConfig())
 
 
 @settings(max_examples=60, derandomize=True, deadline=None)

@@ -12,12 +12,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from vinerow.control.interface import ControlInputs, ControlOutput
 from vinerow.control.rows import Mission, MissionConfig, RowSide
 from vinerow.control.safety import SafetyConfig, Watchdog
+from vinerow.control.tracking import TrackingController
 from vinerow.errors import InputError
-from vinerow.records import Pose2D
+from vinerow.records import Pose2D, StopCause
 from vinerow.sim.loop import SimResult
 from vinerow.sim.metrics import (
+    STOP_KINDS,
     mark_row_ends,
     mission_summary,
     row_side_metrics,
@@ -199,56 +202,73 @@ def test_mark_row_ends_bad_input() -> None:
 # --- stops and interventions --------------------------------------------------------------------------
 
 
-def _lost_row_text() -> str:
+def _lost_row() -> tuple[str, StopCause | None]:
     w = Watchdog(SafetyConfig())
     w.measured(0.0)
     w.commanded(1.0)
     w.tick(0.0)
     w.tick(10.0)  # 10 m blind
-    reason, stop = w.blind_reason(10.0)
-    assert stop
-    return f"row side 2: {reason}"
+    reason, cause = w.blind_reason(10.0)
+    assert cause is StopCause.BLIND_DISTANCE
+    return f"row side 2: {reason}", cause
 
 
-def _not_found_text() -> str:
+def _not_found() -> ControlOutput:
     m = Mission(MissionConfig(sides=(RowSide((0.0, 0.0), (10.0, 0.0)),)))
     out = None
     for k in range(200):  # drive along the line, never seeing the face
-        out = m.step(None, None, Pose2D(0.1 * k, 0.6, 0.0), 0.1 * k)
+        out = m.step(ControlInputs(None, None, 0.1 * k, pose=Pose2D(0.1 * k, 0.6, 0.0)))
         if out.phase == "stopped":
             break
     assert out is not None
     assert out.phase == "stopped"
-    return out.reason
+    return out
 
 
-def test_stop_kinds_from_the_controllers_own_texts() -> None:
-    assert stop_kind(_lost_row_text()) == "lost_row"
-    assert stop_kind(_not_found_text()) == "side_not_found"
-    assert stop_kind("row side 1: wall too close: 0.300 m < 0.35 m: stop") == "too_close"
-    assert stop_kind("wall in front: obstacle 0.50 m ahead (limit 1 m): stop") == "obstacle"
-    assert stop_kind("something new") == "other_stop"
+def test_stop_kinds_from_the_controllers_own_causes() -> None:
+    assert stop_kind(_lost_row()[1]) == "lost_row"
+    assert stop_kind(_not_found().cause) == "side_not_found"
+    too_close = TrackingController().step(ControlInputs(None, None, 0.0, obstacle_ahead_m=0.3))
+    assert too_close.cause is StopCause.OBSTACLE
+    assert stop_kind(too_close.cause) == "obstacle"
+    assert stop_kind(StopCause.OBSTACLE_SENSOR_INVALID) == "obstacle"
+    assert stop_kind(StopCause.TOO_CLOSE) == "too_close"
+    assert stop_kind(StopCause.NO_MEASUREMENT_YET) == stop_kind(StopCause.BLIND_TIMEOUT) == "lost_row"
+    assert stop_kind("too_close") == "too_close"  # the value, as read back from JSON
+    assert stop_kind(StopCause.SCAN_TIMEOUT) == "other_stop"
+    assert stop_kind(None) == "other_stop"
+    # the kind comes from the cause, never from the text
+    assert stop_kind(StopCause.OBSTACLE) == "obstacle" != stop_kind(None)
+
+
+def test_every_stop_cause_has_a_kind_the_summary_accepts() -> None:
+    assert {stop_kind(c) for c in StopCause} <= set(STOP_KINDS)
 
 
 def test_stop_events_runs_resumed_and_mission_complete() -> None:
     dec = ["track", "stop", "stop", "track", "slow", "stop", "track", "stop", "stop"]
     phase = ["follow"] * 7 + ["done", "done"]
-    reason = ["", "row side 0: wall too close", "x", "", "", _lost_row_text(), "", "mission complete", "m"]
+    lost_text, lost_cause = _lost_row()
+    reason = ["", "row side 0: wall too close", "x", "", "", lost_text, "", "mission complete", "m"]
+    cause = [None, StopCause.TOO_CLOSE, StopCause.TOO_CLOSE, None, None, lost_cause, None,
+             StopCause.MISSION_COMPLETE, StopCause.MISSION_COMPLETE]
     t = np.arange(len(dec)) * 0.5
-    ev = stop_events(t, dec, reason, phase, [0] * len(dec))
+    ev = stop_events(t, dec, reason, cause, phase, [0] * len(dec))
     assert [(e["t_s"], e["duration_s"], e["kind"], e["resumed"]) for e in ev] == [
         (0.5, 1.0, "too_close", True), (2.5, 0.5, "lost_row", True)]
     # a stop the run ends in
-    ev2 = stop_events(t[:3], dec[:3], reason[:3], ["follow"] * 3)
+    ev2 = stop_events(t[:3], dec[:3], reason[:3], cause[:3], ["follow"] * 3)
     assert len(ev2) == 1
     assert ev2[0]["resumed"] is False
     assert ev2[0]["duration_s"] == pytest.approx(0.5)
     assert ev2[0]["row_side"] is None
-    assert stop_events(np.zeros(0), [], [], []) == []
+    assert stop_events(np.zeros(0), [], [], [], []) == []
     with pytest.raises(InputError, match="same length"):
-        stop_events(t, dec[:-1], reason, phase)
+        stop_events(t, dec[:-1], reason, cause, phase)
     with pytest.raises(InputError, match="same length"):
-        stop_events(t, dec, reason, phase, [0])
+        stop_events(t, dec, reason, cause[:-1], phase)
+    with pytest.raises(InputError, match="same length"):
+        stop_events(t, dec, reason, cause, phase, [0])
 
 
 def test_mission_summary_counts_interventions() -> None:
@@ -302,7 +322,9 @@ def test_mission_metrics_on_a_synthetic_run(world: World) -> None:
     n = len(x)
     t = np.arange(n) * 0.2
     decision = ["track"] * (n - 3) + ["stop"] * 3
-    reason = [""] * (n - 3) + [_lost_row_text()] * 3
+    lost_text, lost_cause = _lost_row()
+    reason = [""] * (n - 3) + [lost_text] * 3
+    cause = [None] * (n - 3) + [lost_cause] * 3
     phase = ["follow"] * n
     row_side: list[int | None] = [0] * 101 + [1] * 101
     res = SimResult(world=world, t=t, x=x, y=y, yaw=yaw, mode=["2wd"] * n, decision=decision, reason=reason,
@@ -310,7 +332,7 @@ def test_mission_metrics_on_a_synthetic_run(world: World) -> None:
                     filtered_distance_m=np.full(n, D), filtered_heading_deg=np.zeros(n),
                     lateral_error_m=np.zeros(n), heading_error_deg=np.zeros(n), along_m=np.zeros(n),
                     in_row=np.ones(n, dtype=bool), collisions=[], end_reason="stopped", metrics={},
-                    extra={"row_side": row_side, "phase": phase})
+                    extra={"row_side": row_side, "phase": phase, "cause": cause})
     sides = block_sides(world)
     ends = [SimpleNamespace(row_side=0, progress_m=sides[0].length_m + 0.1),
             SimpleNamespace(row_side=1, progress_m=sides[1].length_m - 2.5)]  # a gap taken for the end

@@ -74,14 +74,15 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from vinerow.errors import ConfigError
     from vinerow.io.report import compare_table, write_compare
-    from vinerow.sim.scenarios import CONTROLLERS, FILTERS, get_scenario, run_scenario
+    from vinerow.pipeline import CONTROLLERS, FILTERS
+    from vinerow.sim.scenarios import get_scenario, run_scenario
 
     # Every name and --out are checked before the first run: a typo in the last pair costs nothing.
     pairs = []
     for text in args.runs:
         controller, _, filt = text.partition("/")
-        check_choice(controller, CONTROLLERS, "controller", f"--runs {text}")
-        check_choice(filt or "thesis", FILTERS, "filter", f"--runs {text}")
+        check_choice(controller, CONTROLLERS.names(needs_map=False), "controller", f"--runs {text}")
+        check_choice(filt or "thesis", FILTERS.names(), "filter", f"--runs {text}")
         pairs.append((controller, filt or "thesis"))
     for name in args.scenarios:
         get_scenario(name)

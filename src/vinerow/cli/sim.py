@@ -91,14 +91,15 @@ def run(args: argparse.Namespace) -> int:
 
         return run_sim_bridge(args)
     from vinerow.io.report import write_run
+    from vinerow.pipeline import CONTROLLERS, FILTERS
     from vinerow.sim.metrics import metrics_table
-    from vinerow.sim.scenarios import CONTROLLERS, FILTERS, get_scenario, run_scenario
+    from vinerow.sim.scenarios import get_scenario, run_scenario
     from vinerow.sim.world import load_world
 
     # Everything that can be refused is refused before the run: a bad name or --out costs nothing.
     get_scenario(args.scenario)
-    check_choice(args.controller, (*CONTROLLERS, "mission"), "controller", "--controller")
-    check_choice(args.filter, FILTERS, "filter", "--filter")
+    check_choice(args.controller, CONTROLLERS.names(), "controller", "--controller")
+    check_choice(args.filter, FILTERS.names(), "filter", "--filter")
     warn_speed_above_limit("sim", args.speed)
     world = _load_world(args.world, load_world) if args.world is not None else None
     out_dir: Path | None = args.out if args.out is not None else (None if args.json else DEFAULT_OUT)

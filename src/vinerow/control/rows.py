@@ -40,19 +40,26 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from vinerow.control.safety import obstacle_danger
-from vinerow.control.tracking import TrackingConfig, TrackingController, max_curvature_per_m
+from vinerow.checks import check_choice, check_instance, check_positive
+from vinerow.config import RobotGeometry
+from vinerow.control.interface import ControlInputs, ControlOutput
+from vinerow.control.safety import SafetyConfig, obstacle_danger
+from vinerow.control.tracking import STEERING_MODES, TrackingConfig, TrackingController, max_curvature_per_m
 from vinerow.errors import ConfigError, InputError
+from vinerow.estimation.localisation import RowAnchoring
 from vinerow.geometry import pose_step
 from vinerow.records import (
     STOP_COMMAND,
-    WALL_SIDES,
     Decision,
     FloatArray,
+    MissionPhase,
     Pose2D,
     RowEstimate,
+    SteeringMode,
+    StopCause,
     VelocityCommand,
     WallMeasurement,
+    WallSide,
     wall_side_sign,
 )
 
@@ -61,11 +68,6 @@ TWO_PI = 2.0 * math.pi
 
 def _mod2pi(a: float) -> float:
     return a % TWO_PI
-
-
-def _finite_positive(value: float, name: str) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
 
 
 # --- row sides ----------------------------------------------------------------------------------
@@ -81,7 +83,7 @@ class RowSide:
 
     start_m: tuple[float, float]
     end_m: tuple[float, float]
-    wall_side: str = "right"
+    wall_side: WallSide = WallSide.RIGHT
     distance_m: float = 0.6  # B.4 line 14: d_des
     name: str = ""
 
@@ -91,9 +93,8 @@ class RowSide:
             raise ConfigError(f"RowSide {self.name!r}: start_m and end_m must be two finite numbers each")
         if math.hypot(self.end_m[0] - self.start_m[0], self.end_m[1] - self.start_m[1]) < 1.0:
             raise ConfigError(f"RowSide {self.name!r}: start and end must be at least 1 m apart")
-        if self.wall_side not in WALL_SIDES:
-            raise ConfigError(f"RowSide {self.name!r}: wall_side must be 'right' or 'left', got {self.wall_side!r}")
-        _finite_positive(self.distance_m, f"RowSide {self.name!r}: distance_m")
+        check_choice(self.wall_side, f"RowSide {self.name!r}: wall_side", WallSide)
+        check_positive(self.distance_m, f"RowSide {self.name!r}: distance_m")
 
     @property
     def length_m(self) -> float:
@@ -216,8 +217,8 @@ def dubins_path(start: Pose2D, goal: Pose2D, radius_m: float, step_m: float = 0.
     Each candidate word is integrated and kept only if it really ends at the
     goal (so a numerically degenerate formula can never be chosen).
     """
-    _finite_positive(radius_m, "radius_m")
-    _finite_positive(step_m, "step_m")
+    check_positive(radius_m, "radius_m")
+    check_positive(step_m, "step_m")
     for pose in (start, goal):
         if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
             raise InputError("dubins_path: poses must be finite")
@@ -247,7 +248,7 @@ class TurnConfig:
     """Headland turn planning and following (vinerow design)."""
 
     speed_mps: float = 0.4  # forward speed along the turn path
-    mode: str = "2wd"  # steering mode of the turn: "2wd" (no mode change) or "4wd" (tighter, costs a change)
+    mode: SteeringMode = SteeringMode.TWO_WD  # 2wd: no mode change; 4wd: tighter, costs a change
     turn_radius_factor: float = 1.1  # path radius / smallest radius the steering allows
     follower: str = "feedforward"  # "feedforward" (path curvature + error feedback) or "pure_pursuit"
     preview_s: float = 0.5  # feedforward: path curvature taken this far ahead (steering swing, 10 Hz tick)
@@ -261,28 +262,23 @@ class TurnConfig:
     handover_m: float = 0.3  # hand over to tracking when this close to the path end and the face is seen
     handover_heading_deg: float = 15.0  # ... and the seen face is within this angle (not a row end or a post)
     handover_distance_m: float = 0.4  # ... and within this of the set distance
-    wheelbase_m: float = 0.75  # config.RobotGeometry.wheelbase_m (B.6)
-    track_m: float = 0.58  # config.RobotGeometry.track_m (B.6)
-    steering_angle_deg: float = 30.0  # config.RobotGeometry.steering_angle_deg (B.6)
+    geometry: RobotGeometry = field(default_factory=RobotGeometry)  # wheelbase, track and steering lock (B.6)
 
     def __post_init__(self) -> None:
-        for name in ("speed_mps", "lookahead_m", "entry_length_m", "wheelbase_m", "track_m", "handover_m",
+        for name in ("speed_mps", "lookahead_m", "entry_length_m", "handover_m",
                      "k_psi_per_m", "k_e_per_m", "handover_heading_deg", "handover_distance_m"):
-            _finite_positive(getattr(self, name), f"TurnConfig.{name}")
+            check_positive(getattr(self, name), f"TurnConfig.{name}")
         if not (math.isfinite(self.turn_radius_factor) and self.turn_radius_factor >= 1.0):
             raise ConfigError(f"TurnConfig.turn_radius_factor must be >= 1, got {self.turn_radius_factor!r}")
-        if self.mode not in ("2wd", "4wd"):
-            raise ConfigError(f"TurnConfig.mode must be '2wd' or '4wd', got {self.mode!r}")
-        if self.follower not in ("feedforward", "pure_pursuit"):
-            raise ConfigError(f"TurnConfig.follower must be 'feedforward' or 'pure_pursuit', got {self.follower!r}")
-        if not (math.isfinite(self.preview_s) and self.preview_s >= 0):
-            raise ConfigError(f"TurnConfig.preview_s must be >= 0, got {self.preview_s!r}")
-        if not 0 < self.steering_angle_deg < 90:
-            raise ConfigError("TurnConfig.steering_angle_deg must be in (0, 90)")
+        check_choice(self.mode, "TurnConfig.mode", STEERING_MODES)
+        check_choice(self.follower, "TurnConfig.follower", ("feedforward", "pure_pursuit"))
+        check_positive(self.preview_s, "TurnConfig.preview_s", allow_zero=True)
+        check_instance(self.geometry, "TurnConfig.geometry", RobotGeometry)
 
     @property
     def max_curvature_per_m(self) -> float:
-        return max_curvature_per_m(self.mode, self.wheelbase_m, self.track_m, self.steering_angle_deg)
+        g = self.geometry
+        return max_curvature_per_m(self.mode, g.wheelbase_m, g.track_m, g.steering_angle_deg)
 
     @property
     def radius_m(self) -> float:
@@ -389,8 +385,8 @@ class RowEndConfig:
     face_distance_m: float = 0.25  # ... and this far from the set distance
 
     def __post_init__(self) -> None:
-        _finite_positive(self.max_gap_m, "RowEndConfig.max_gap_m")
-        _finite_positive(self.min_blind_m, "RowEndConfig.min_blind_m")
+        check_positive(self.max_gap_m, "RowEndConfig.max_gap_m")
+        check_positive(self.min_blind_m, "RowEndConfig.min_blind_m")
         tol = self.expected_end_tolerance_m
         if tol is not None and not (math.isfinite(tol) and tol >= 0):
             raise ConfigError(f"RowEndConfig.expected_end_tolerance_m must be >= 0 or None, got {tol!r}")
@@ -472,8 +468,8 @@ class MissionConfig:
 
     def __post_init__(self) -> None:
         if self.anchor_length_m is not None:
-            _finite_positive(self.anchor_length_m, "MissionConfig.anchor_length_m")
-        _finite_positive(self.entry_zone_m, "MissionConfig.entry_zone_m")
+            check_positive(self.anchor_length_m, "MissionConfig.anchor_length_m")
+        check_positive(self.entry_zone_m, "MissionConfig.entry_zone_m")
         if not isinstance(self.sides, tuple) or not self.sides or not all(isinstance(s, RowSide) for s in self.sides):
             raise ConfigError("MissionConfig.sides must be a non-empty tuple of RowSide")
         for s in self.sides:
@@ -482,17 +478,7 @@ class MissionConfig:
                     f"RowSide {s.name!r} has the wall on the {s.wall_side}, but the camera (tracking.wall_side) "
                     f"looks {self.tracking.wall_side}"
                 )
-        _finite_positive(self.enter_speed_mps, "MissionConfig.enter_speed_mps")
-
-
-@dataclass(frozen=True)
-class MissionOutput:
-    command: VelocityCommand
-    decision: Decision
-    reason: str
-    row_side: int | None  # index into MissionConfig.sides; None when done
-    phase: str  # "enter" | "follow" | "turn" | "done" | "stopped"
-    reset_filter: bool = False  # the caller should reset its filter (a new row side begins)
+        check_positive(self.enter_speed_mps, "MissionConfig.enter_speed_mps")
 
 
 @dataclass(frozen=True)
@@ -506,34 +492,49 @@ class RowEnd:
 
 
 class Mission:
-    """Follow each row side in turn: ``step(estimate, wall, pose, stamp_s) -> MissionOutput``."""
+    """Follow each row side in turn: ``step(ControlInputs) -> ControlOutput`` (a ``RowController``).
+
+    Needs ``inputs.pose`` (odometry) with every step; its outputs carry the
+    row side, the phase and ``reset_filter``.
+    """
 
     def __init__(self, config: MissionConfig) -> None:
-        if not isinstance(config, MissionConfig):
-            raise ConfigError(f"config must be a MissionConfig, got {type(config).__name__}")
+        check_instance(config, "config", MissionConfig)
         tracking = config.tracking
         need = config.row_end.threshold_m + 1.0
         if tracking.safety.max_blind_distance_m < need:
             # the row-end detector must fire before the controller's own blind stop
             tracking = replace(tracking, safety=replace(tracking.safety, max_blind_distance_m=need))
-        # the tracking controller's re-acquisition probation (for gaps) is off in the mission: with it, the new
-        # row's face was refused after some headland turns in the simulator's block scenario (not understood yet)
-        tracking = replace(tracking, reacquire_after_m=1e9)
+        # no re-acquisition gate (TrackingConfig.reacquire) inside a mission: the gate trusts the dead-reckoned state
+        # of the last accepted plane, and on entering a side that plane is often a partial one of the face's first
+        # metre (PipelineConfig.entry_min_coverage), a few centimetres and degrees off; after a short blind stretch
+        # the gate then refused the true face and the robot stopped "lost row" (block scenario).  The mission has
+        # its own guards for gaps instead: the row anchoring's map line and the tracker's set_row_direction
+        # (docs/control.md, "Gaps").  after_m = 1e9 m: the blind stretch that would start the gate never ends
+        tracking = replace(tracking, reacquire=replace(tracking.reacquire, after_m=1e9))
         self.config = replace(config, tracking=tracking)
         self.tracker = TrackingController(self.config.tracking)
         self.detector = RowEndDetector(self.config.row_end)
+        self.anchoring = RowAnchoring(self.config.anchor_length_m)
+        self.reset()
+
+    def reset(self) -> None:
+        """Start the mission again from its first side, with no row anchoring."""
+        self.tracker.reset()
+        self.detector.reset()
+        self.anchoring.reset()
         self.side_index: int | None = 0
-        self.phase = "enter"
+        self.phase = MissionPhase.ENTER
         self.row_ends: list[RowEnd] = []
         self._follower: PathFollower | None = None
-        self._enter_from: Pose2D | None = None
         self._enter_m = 0.0
         self._prev_pose: Pose2D | None = None
         self._last_s: float | None = None
         self._pending_reset = False
-        # map_from_odom correction (rotation, translation): pose_map = R(theta) p_odom + t, yaw_map = yaw + theta
-        self._corr_theta = 0.0
-        self._corr_t = np.zeros(2)
+
+    @property
+    def safety(self) -> SafetyConfig:
+        return self.config.tracking.safety
 
     @property
     def entering(self) -> bool:
@@ -541,10 +542,10 @@ class Mission:
 
         The pipeline then accepts planes that cover only part of the camera's view (the face's first metre).
         """
-        if self.phase == "enter":
+        if self.phase == MissionPhase.ENTER:
             return True
         side = self.side
-        if self.phase != "follow" or side is None or self._prev_pose is None:
+        if self.phase != MissionPhase.FOLLOW or side is None or self._prev_pose is None:
             return False
         pose = self.to_map(self._prev_pose)
         return side.progress_m(pose.x_m, pose.y_m) < self.config.entry_zone_m
@@ -552,38 +553,11 @@ class Mission:
     @property
     def correction(self) -> Pose2D:
         """The map-from-odometry correction the row anchoring has applied so far (x, y, yaw)."""
-        return Pose2D(float(self._corr_t[0]), float(self._corr_t[1]), self._corr_theta)
+        return self.anchoring.correction
 
     def to_map(self, pose: Pose2D) -> Pose2D:
         """An odometry pose in the map frame of the sides (with the row anchoring's correction)."""
-        c, sn = math.cos(self._corr_theta), math.sin(self._corr_theta)
-        x = c * pose.x_m - sn * pose.y_m + float(self._corr_t[0])
-        y = sn * pose.x_m + c * pose.y_m + float(self._corr_t[1])
-        return Pose2D(x, y, math.remainder(pose.yaw_rad + self._corr_theta, math.tau))
-
-    def _anchor(self, pose_map: Pose2D, estimate: RowEstimate | None, side: RowSide, moved_m: float) -> None:
-        """Pull the correction towards what the camera says: the yaw and the offset from the side's face line.
-
-        Observed in the map: ``yaw = heading(side) + psi`` and the signed offset from the face line (left of it
-        in the driving direction) ``+d`` for a wall on the right, ``-d`` on the left.  Both errors are blended in
-        with ``alpha = moved / anchor_length_m``; the rotation turns about the robot's position.
-        """
-        length = self.config.anchor_length_m
-        if length is None or estimate is None or not estimate.measured or moved_m <= 0:
-            return
-        alpha = min(1.0, moved_m / length)
-        yaw_obs = side.heading_rad + math.radians(estimate.heading_deg)
-        d_theta = alpha * math.remainder(yaw_obs - pose_map.yaw_rad, math.tau)
-        left = side.left
-        p = np.array([pose_map.x_m, pose_map.y_m])
-        lat_pred = side.offset_m(pose_map.x_m, pose_map.y_m)
-        lat_obs = wall_side_sign(side.wall_side) * estimate.distance_m
-        d_lat = alpha * (lat_obs - lat_pred)
-        c, sn = math.cos(d_theta), math.sin(d_theta)
-        rot = np.array([[c, -sn], [sn, c]])
-        # every map point q moves to rot (q - p) + p + d_lat left: compose that into the correction
-        self._corr_theta = math.remainder(self._corr_theta + d_theta, math.tau)
-        self._corr_t = rot @ (self._corr_t - p) + p + d_lat * left
+        return self.anchoring.to_map(pose)
 
     @property
     def side(self) -> RowSide | None:
@@ -610,61 +584,68 @@ class Mission:
         dmax = t.handover_distance_m if max_distance_m is None else max_distance_m
         return abs(h) < hmax and abs(d - side.distance_m) < dmax
 
-    def step(
-        self,
-        estimate: RowEstimate | None,
-        wall: WallMeasurement | None,
-        pose: Pose2D,
-        stamp_s: float,
-        obstacle_ahead_m: float | None = None,
-    ) -> MissionOutput:
+    def _check(self, inputs: ControlInputs) -> Pose2D:
+        """The odometry pose of a step, after the checks on it and on the stamp."""
+        pose, stamp_s = inputs.pose, inputs.stamp_s
+        if pose is None:
+            raise InputError("the mission controller needs the odometry pose with every frame")
         if not isinstance(pose, Pose2D) or not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
             raise InputError("Mission.step needs a finite Pose2D")
         if not math.isfinite(stamp_s) or (self._last_s is not None and stamp_s < self._last_s):
             raise InputError(f"Mission.step: stamp {stamp_s!r} is not finite or goes backwards")
         self._last_s = float(stamp_s)
-        odom = pose  # the tracker dead-reckons on the raw odometry (no jumps); the rest works in the map frame
+        return pose
+
+    def step(self, inputs: ControlInputs) -> ControlOutput:
+        estimate, wall = inputs.estimate, inputs.wall
+        odom = self._check(inputs)  # the tracker dead-reckons on the raw odometry (no jumps); the rest uses the map
         moved = 0.0 if self._prev_pose is None else pose_step(self._prev_pose, odom)[0]
         self._prev_pose = odom
         pose = self.to_map(odom)
         side = self.side
-        blocked = obstacle_danger(obstacle_ahead_m, self.config.tracking.safety)
-        if blocked and self.phase != "done":
-            return self._out(STOP_COMMAND, Decision.STOP, blocked, self.phase)
-        if side is None or self.phase == "done":
-            return MissionOutput(STOP_COMMAND, Decision.STOP, "mission complete: every row side followed", None, "done")
+        blocked, cause = obstacle_danger(inputs.obstacle_ahead_m, self.config.tracking.safety)
+        if cause is not None and self.phase != MissionPhase.DONE:
+            return self._out(STOP_COMMAND, Decision.STOP, blocked, self.phase, cause)
+        if side is None or self.phase == MissionPhase.DONE:
+            return ControlOutput(STOP_COMMAND, Decision.STOP, "mission complete: every row side followed",
+                                 StopCause.MISSION_COMPLETE, None, MissionPhase.DONE)
         i = self.side_index
         assert i is not None
         face = self._face_seen(estimate, wall, side)
-        if self.phase == "turn":
+        if self.phase == MissionPhase.TURN:
             assert self._follower is not None
             fol = self._follower
             if fol.remaining_m <= self.config.turn.handover_m and face:
-                return self._begin_follow(estimate, wall, pose, odom, stamp_s, "turn done, face seen")
+                return self._begin_follow(inputs, pose, "turn done, face seen")
             if fol.remaining_m <= 1e-6:
-                self.phase = "enter"
+                self.phase = MissionPhase.ENTER
                 self._enter_m = 0.0
             else:
                 cmd = fol.step(pose)
                 return self._out(cmd, Decision.TURN, f"headland turn ({fol.path.word}) into row side {i}: "
-                                 f"{fol.remaining_m:.2f} m to go", "turn")
-        if self.phase == "enter":
+                                 f"{fol.remaining_m:.2f} m to go", MissionPhase.TURN)
+        if self.phase == MissionPhase.ENTER:
             self._enter_m += moved
             if face:
-                return self._begin_follow(estimate, wall, pose, odom, stamp_s, "face seen")
+                return self._begin_follow(inputs, pose, "face seen")
             limit = self.config.turn.entry_length_m + self.config.tracking.safety.max_blind_distance_m
             if self._enter_m > limit:
-                self.phase = "stopped"
-                return self._out(STOP_COMMAND, Decision.STOP,
-                                 f"row side {i} not found after {self._enter_m:.1f} m: stop", "stopped")
+                self.phase = MissionPhase.STOPPED
+                return self._out(STOP_COMMAND, Decision.STOP, f"row side {i} not found after {self._enter_m:.1f} m: "
+                                 "stop", MissionPhase.STOPPED, StopCause.SIDE_NOT_FOUND)
             s_now = side.progress_m(pose.x_m, pose.y_m)
             target = side.line_point(s_now + self.config.turn.lookahead_m)
             cmd = pure_pursuit(pose, float(target[0]), float(target[1]), self.config.enter_speed_mps,
                                self.config.turn.max_curvature_per_m)
-            return self._out(cmd, Decision.SLOW, f"entering row side {i}: waiting for its face", "enter")
-        if self.phase == "stopped":
-            return self._out(STOP_COMMAND, Decision.STOP, "stopped: row side not found", "stopped")
-        # follow
+            return self._out(cmd, Decision.SLOW, f"entering row side {i}: waiting for its face", MissionPhase.ENTER)
+        if self.phase == MissionPhase.STOPPED:
+            return self._out(STOP_COMMAND, Decision.STOP, "stopped: row side not found", MissionPhase.STOPPED,
+                             StopCause.SIDE_NOT_FOUND)
+        return self._follow(inputs, pose, moved, side, i)
+
+    def _follow(self, inputs: ControlInputs, pose: Pose2D, moved: float, side: RowSide, i: int) -> ControlOutput:
+        """Phase ``follow``: the row end, the anchoring, then the tracking controller."""
+        wall = inputs.wall
         seen = self.detector.last_seen
         remaining = None
         if seen is not None:
@@ -677,14 +658,14 @@ class Mission:
         if ended:
             return self._row_end(pose)
         if face_now:
-            self._anchor(pose, estimate, side, moved)
-            self.tracker.set_row_direction(side.heading_rad - self._corr_theta)  # the map's row, odometry frame
-        out = self.tracker.step(estimate, wall, stamp_s, odom=odom)
-        return self._out(out.command, out.decision, f"row side {i}: {out.reason}", "follow")
+            self.anchoring.observe(pose, side, inputs.estimate, moved)
+            # the map's row in the odometry frame
+            self.tracker.set_row_direction(side.heading_rad - self.anchoring.theta_rad)
+        out = self.tracker.step(inputs)
+        return self._out(out.command, out.decision, f"row side {i}: {out.reason}", MissionPhase.FOLLOW, out.cause)
 
-    def _begin_follow(self, estimate: RowEstimate | None, wall: WallMeasurement | None, pose: Pose2D,
-                      odom: Pose2D, stamp_s: float, why: str) -> MissionOutput:
-        self.phase = "follow"
+    def _begin_follow(self, inputs: ControlInputs, pose: Pose2D, why: str) -> ControlOutput:
+        self.phase = MissionPhase.FOLLOW
         self._follower = None
         self.detector.reset()
         self.detector.update(pose, True)
@@ -692,11 +673,12 @@ class Mission:
         side = self.side
         if side is not None:
             # gaps: dead-reckon along the mapped side (in the odometry frame the tracker works in)
-            self.tracker.set_row_direction(side.heading_rad - self._corr_theta)
-        out = self.tracker.step(estimate, wall, stamp_s, odom=odom)
-        return self._out(out.command, out.decision, f"row side {self.side_index}: {why}; {out.reason}", "follow")
+            self.tracker.set_row_direction(side.heading_rad - self.anchoring.theta_rad)
+        out = self.tracker.step(inputs)
+        return self._out(out.command, out.decision, f"row side {self.side_index}: {why}; {out.reason}",
+                         MissionPhase.FOLLOW, out.cause)
 
-    def _row_end(self, pose: Pose2D) -> MissionOutput:
+    def _row_end(self, pose: Pose2D) -> ControlOutput:
         i = self.side_index
         side = self.side
         assert i is not None
@@ -706,23 +688,24 @@ class Mission:
         self.row_ends.append(RowEnd(i, s_end, side.face_point(s_end), pose))
         if i + 1 >= len(self.config.sides):
             self.side_index = None
-            self.phase = "done"
-            return MissionOutput(STOP_COMMAND, Decision.STOP,
-                                 f"row side {i} ended at {s_end:.2f} m: mission complete", None, "done")
+            self.phase = MissionPhase.DONE
+            return ControlOutput(STOP_COMMAND, Decision.STOP, f"row side {i} ended at {s_end:.2f} m: mission complete",
+                                 StopCause.MISSION_COMPLETE, None, MissionPhase.DONE)
         nxt = self.config.sides[i + 1]
         entry = nxt.line_point(-self.config.turn.entry_length_m)
         goal = Pose2D(float(entry[0]), float(entry[1]), nxt.heading_rad)
         path = dubins_path(pose, goal, self.config.turn.radius_m)
         self._follower = PathFollower(path, self.config.turn)
         self.side_index = i + 1
-        self.phase = "turn"
+        self.phase = MissionPhase.TURN
         self._pending_reset = True
         cmd = self._follower.step(pose)
         return self._out(cmd, Decision.TURN,
                          f"row side {i} ended at {s_end:.2f} m (no canopy for {self.detector.blind_m:.2f} m); "
-                         f"turning ({path.word}, {path.length_m:.1f} m) into row side {i + 1}", "turn")
+                         f"turning ({path.word}, {path.length_m:.1f} m) into row side {i + 1}", MissionPhase.TURN)
 
-    def _out(self, cmd: VelocityCommand, decision: Decision, reason: str, phase: str) -> MissionOutput:
+    def _out(self, cmd: VelocityCommand, decision: Decision, reason: str, phase: MissionPhase,
+             cause: StopCause | None = None) -> ControlOutput:
         reset = self._pending_reset
         self._pending_reset = False
-        return MissionOutput(cmd, decision, reason, self.side_index, phase, reset)
+        return ControlOutput(cmd, decision, reason, cause, self.side_index, phase, reset)

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 
 from vinerow.errors import ConfigError, InputError
-from vinerow.records import WallMeasurement
+from vinerow.records import StopCause, WallMeasurement
 
 
 @dataclass(frozen=True)
@@ -82,16 +82,16 @@ def wall_danger(wall: WallMeasurement, config: SafetyConfig) -> tuple[str, bool]
     return distance_heading_danger(d, h, config)
 
 
-def obstacle_danger(obstacle_ahead_m: float | None, config: SafetyConfig) -> str:
-    """Why to stop for an obstacle ahead (from a forward sensor), or ""."""
+def obstacle_danger(obstacle_ahead_m: float | None, config: SafetyConfig) -> tuple[str, StopCause | None]:
+    """Why to stop for an obstacle ahead (from a forward sensor) and the cause, or ``("", None)``."""
     if obstacle_ahead_m is None:
-        return ""
+        return "", None
     if math.isnan(obstacle_ahead_m):
-        return "forward sensor reports no valid range (NaN): stop"
+        return "forward sensor reports no valid range (NaN): stop", StopCause.OBSTACLE_SENSOR_INVALID
     if obstacle_ahead_m < config.front_stop_distance_m:  # +inf: nothing ahead
         limit = config.front_stop_distance_m
-        return f"wall in front: obstacle {obstacle_ahead_m:.2f} m ahead (limit {limit:g} m): stop"
-    return ""
+        return f"wall in front: obstacle {obstacle_ahead_m:.2f} m ahead (limit {limit:g} m): stop", StopCause.OBSTACLE
+    return "", None
 
 
 def distance_heading_danger(distance_m: float, heading_deg: float, config: SafetyConfig) -> tuple[str, bool]:
@@ -143,18 +143,19 @@ class Watchdog:
     def commanded(self, vx_mps: float) -> None:
         self._last_vx = vx_mps
 
-    def blind_reason(self, stamp_s: float) -> tuple[str, bool]:
-        """Why we are blind and whether that means stop: ``(reason, stop)``."""
+    def blind_reason(self, stamp_s: float) -> tuple[str, StopCause | None]:
+        """Why we are blind and, if that means stop, the cause: ``(reason, cause or None)``."""
         c = self.config
         if self.last_measured_s is None:
-            return "no measurement yet: waiting for the wall", True
+            return "no measurement yet: waiting for the wall", StopCause.NO_MEASUREMENT_YET
         age = stamp_s - self.last_measured_s
         if self.blind_distance_m > c.max_blind_distance_m:
             return (
                 f"lost row: {self.blind_distance_m:.2f} m without a measurement "
                 f"(limit {c.max_blind_distance_m:g} m): stop",
-                True,
+                StopCause.BLIND_DISTANCE,
             )
         if age > c.measurement_timeout_s:
-            return f"lost row: no measurement for {age:.2f} s (limit {c.measurement_timeout_s:g} s): stop", True
-        return f"no measurement for {age:.2f} s, {self.blind_distance_m:.2f} m: slowing", False
+            return (f"lost row: no measurement for {age:.2f} s (limit {c.measurement_timeout_s:g} s): stop",
+                    StopCause.BLIND_TIMEOUT)
+        return f"no measurement for {age:.2f} s, {self.blind_distance_m:.2f} m: slowing", None

@@ -28,12 +28,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from vinerow.control.output import ControlOutput
+from vinerow.checks import check_choice, check_instance
+from vinerow.control.interface import ControlInputs, ControlOutput
 from vinerow.control.safety import SafetyConfig, Watchdog, distance_heading_danger, obstacle_danger
 from vinerow.errors import ConfigError
-from vinerow.records import STOP_COMMAND, Decision, RowEstimate, VelocityCommand, WallMeasurement
-
-DISTANCE_SOURCES = ("perpendicular", "thesis")
+from vinerow.records import STOP_COMMAND, Decision, DistanceSource, StopCause, VelocityCommand
 
 
 def nx_from_heading(heading_deg: float) -> float:
@@ -54,7 +53,8 @@ class ThesisControllerConfig:
     straight_speed_mps: float = 0.2  # B.4 line 35: goStraight linear.x = 0.2
     side_speed_mps: float = 0.2  # B.4 lines 47, 51: goFurther / goCloser linear.y = +/-0.2
     rotation_speed_radps: float = 0.2  # B.4 lines 39, 43: rightRot / leftRot angular.z = -/+0.2
-    distance_source: str = "perpendicular"  # raw walls: vinerow's distance; "thesis" = |p_base| (line 79)
+    # raw walls: vinerow's distance; THESIS: |p_base| (line 79)
+    distance_source: DistanceSource = DistanceSource.PERPENDICULAR
     faithful: bool = False  # True: turn by the sign of nx (lines 150, 157) instead of nx - nx_des
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
@@ -70,20 +70,22 @@ class ThesisControllerConfig:
             raise ConfigError("ThesisControllerConfig: d_in_m must not exceed d_out_m (hysteresis band)")
         if not self.nx_in <= self.nx_out:
             raise ConfigError("ThesisControllerConfig: nx_in must not exceed nx_out (hysteresis band)")
-        if self.distance_source not in DISTANCE_SOURCES:
-            raise ConfigError(f"distance_source must be one of {DISTANCE_SOURCES}, got {self.distance_source!r}")
-        if not isinstance(self.safety, SafetyConfig):
-            raise ConfigError("ThesisControllerConfig.safety must be a SafetyConfig")
+        check_choice(self.distance_source, "ThesisControllerConfig.distance_source", DistanceSource)
+        check_instance(self.safety, "ThesisControllerConfig.safety", SafetyConfig)
 
 
 class ThesisController:
-    """Appendix B.4's hysteresis controller: ``step(estimate, wall, stamp_s) -> ControlOutput``."""
+    """Appendix B.4's hysteresis controller: ``step(ControlInputs) -> ControlOutput`` (a ``RowController``)."""
+
+    entering = False  # no row sides to enter: planes must always cover the view
 
     def __init__(self, config: ThesisControllerConfig = ThesisControllerConfig()) -> None:
-        if not isinstance(config, ThesisControllerConfig):
-            raise ConfigError(f"config must be a ThesisControllerConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = check_instance(config, "config", ThesisControllerConfig)
         self.reset()
+
+    @property
+    def safety(self) -> SafetyConfig:
+        return self.config.safety
 
     def reset(self) -> None:
         self.d_flg = False  # B.4 line 11
@@ -137,31 +139,26 @@ class ThesisController:
         dec = Decision.GO_FURTHER if d < c.d_des_m - c.d_out_m else Decision.GO_CLOSER  # lines 121-124
         return dec, f"{why}; |d - d_des| = {e_d:.3f} >= d_out: {dec.value}"
 
-    def step(
-        self,
-        estimate: RowEstimate | None,
-        wall: WallMeasurement | None,
-        stamp_s: float,
-        obstacle_ahead_m: float | None = None,
-    ) -> ControlOutput:
-        """One control step.
+    def step(self, inputs: ControlInputs) -> ControlOutput:
+        """One control step (the pose and laser regions of ``inputs`` are not used).
 
         Uses the estimate when it is measured; with no estimate, the raw wall
         (as B.4 did); otherwise the frame is "no measurement": goStraight at
         the blind speed factor until the safety limits stop the robot.
         """
         c = self.config
+        estimate, wall = inputs.estimate, inputs.wall
         watch = self._watch
-        stamp = float(stamp_s)
+        stamp = float(inputs.stamp_s)
         watch.tick(stamp)
-        blocked = obstacle_danger(obstacle_ahead_m, c.safety)
-        if blocked:
-            return self._out(STOP_COMMAND, Decision.STOP, blocked)
+        blocked, cause = obstacle_danger(inputs.obstacle_ahead_m, c.safety)
+        if cause is not None:
+            return self._out(STOP_COMMAND, Decision.STOP, blocked, cause)
         absurd = ""
         if wall is not None:
             reason, stop = watch.screen(wall)
             if stop:
-                return self._out(STOP_COMMAND, Decision.STOP, reason)
+                return self._out(STOP_COMMAND, Decision.STOP, reason, StopCause.TOO_CLOSE)
             absurd = reason
         d = nx = math.nan
         source = ""
@@ -169,26 +166,27 @@ class ThesisController:
             if estimate.measured and not absurd:
                 reason, stop = distance_heading_danger(estimate.distance_m, estimate.heading_deg, c.safety)
                 if stop:
-                    return self._out(STOP_COMMAND, Decision.STOP, f"filtered {reason}")
+                    return self._out(STOP_COMMAND, Decision.STOP, f"filtered {reason}", StopCause.TOO_CLOSE)
                 if not reason:
                     d, nx, source = estimate.distance_m, nx_from_heading(estimate.heading_deg), "filtered"
                 else:
                     absurd = f"filtered {reason}"
         elif wall is not None and not absurd:
-            d = wall.distance_m if c.distance_source == "perpendicular" else wall.thesis_distance_m
+            d = wall.distance_m if c.distance_source == DistanceSource.PERPENDICULAR else wall.thesis_distance_m
             nx, source = wall.nx, "raw"
         if source and math.isfinite(d) and math.isfinite(nx):
             watch.measured(stamp)
             decision, why = self.decide(d, nx)
             return self._out(self._command(decision), decision, f"{source} d = {d:.3f} m, nx = {nx:+.3f}: {why}")
-        reason, stop = watch.blind_reason(stamp)
+        reason, blind_stop = watch.blind_reason(stamp)
         if absurd:
             reason = f"{absurd}; {reason}"
-        if stop:
-            return self._out(STOP_COMMAND, Decision.STOP, reason)
+        if blind_stop is not None:
+            return self._out(STOP_COMMAND, Decision.STOP, reason, blind_stop)
         cmd = self._command(Decision.GO_STRAIGHT, c.safety.blind_speed_factor)
         return self._out(cmd, Decision.SLOW, f"{reason} (goStraight at {c.safety.blind_speed_factor:g} x speed)")
 
-    def _out(self, cmd: VelocityCommand, decision: Decision, reason: str) -> ControlOutput:
+    def _out(self, cmd: VelocityCommand, decision: Decision, reason: str,
+             cause: StopCause | None = None) -> ControlOutput:
         self._watch.commanded(cmd.vx_mps)
-        return ControlOutput(cmd, decision, reason)
+        return ControlOutput(cmd, decision, reason, cause)

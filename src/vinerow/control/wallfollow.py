@@ -39,28 +39,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
 
-from vinerow.control.output import ControlOutput
-from vinerow.control.safety import check_stamp
-from vinerow.errors import ConfigError, InputError
-from vinerow.records import STOP_COMMAND, Decision, VelocityCommand
-
-
-class Regions(Protocol):
-    """The five region minima (``perception.laser.LaserRegions`` is one; control may not import perception)."""
-
-    @property
-    def right(self) -> float: ...
-    @property
-    def fright(self) -> float: ...
-    @property
-    def front(self) -> float: ...
-    @property
-    def fleft(self) -> float: ...
-    @property
-    def left(self) -> float: ...
-
+from vinerow.checks import check_instance, check_positive
+from vinerow.control.interface import ControlInputs, ControlOutput, Regions
+from vinerow.control.safety import SafetyConfig, check_stamp
+from vinerow.errors import InputError
+from vinerow.records import STOP_COMMAND, Decision, StopCause, VelocityCommand
 
 STATE_NAMES = {0: "find the wall", 1: "turn left", 2: "follow the wall"}  # B.1 lines 20-24
 
@@ -82,9 +66,7 @@ class WallFollowerConfig:
     def __post_init__(self) -> None:
         for name in ("d_m", "find_wall_speed_mps", "find_wall_turn_radps", "turn_left_radps", "follow_speed_mps",
                      "rate_hz", "max_range_m", "scan_timeout_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"WallFollowerConfig.{name} must be a positive finite number, got {v!r}")
+            check_positive(getattr(self, name), f"WallFollowerConfig.{name}")
 
 
 def classify(regions: Regions, d_m: float) -> tuple[int | None, str]:
@@ -112,14 +94,21 @@ def classify(regions: Regions, d_m: float) -> tuple[int | None, str]:
 class WallFollower:
     """B.1 as an object: :meth:`update_regions` is ``clbk_laser``, :meth:`command` one tick of the 20 Hz loop.
 
-    Feed it ``perception.laser.region_minima(scan.ranges)`` (``pipeline.LaserWallFollower`` does both).
+    Feed it ``perception.laser.region_minima(scan.ranges)`` (``pipeline.LaserWallFollower`` does both).  As a
+    ``RowController`` (:meth:`step`) it reads only ``ControlInputs.regions`` and the stamp: it sees no camera walls.
     """
 
     def __init__(self, config: WallFollowerConfig = WallFollowerConfig()) -> None:
-        if not isinstance(config, WallFollowerConfig):
-            raise ConfigError(f"config must be a WallFollowerConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = check_instance(config, "config", WallFollowerConfig)
         self.reset()
+
+    @property
+    def safety(self) -> SafetyConfig | None:
+        return None  # no camera walls to screen: B.1 works on laser scans
+
+    @property
+    def entering(self) -> bool:
+        return False
 
     def reset(self) -> None:
         self.state = 0  # B.1 line 19
@@ -151,10 +140,11 @@ class WallFollower:
         self._last_s = stamp
         c = self.config
         if self._scan_s is None:
-            return ControlOutput(STOP_COMMAND, Decision.STOP, "no laser scan yet")
+            return ControlOutput(STOP_COMMAND, Decision.STOP, "no laser scan yet", StopCause.SCAN_TIMEOUT)
         age = stamp - self._scan_s
         if age > c.scan_timeout_s:
-            return ControlOutput(STOP_COMMAND, Decision.STOP, f"no laser scan for {age:.2f} s: stop")
+            return ControlOutput(STOP_COMMAND, Decision.STOP, f"no laser scan for {age:.2f} s: stop",
+                                 StopCause.SCAN_TIMEOUT)
         sign = -1.0 if c.faithful else 1.0  # the listing's angular signs are mirrored (module docstring)
         name = STATE_NAMES[self.state]
         if self.state == 0:
@@ -168,8 +158,8 @@ class WallFollower:
             decision = Decision.GO_STRAIGHT
         return ControlOutput(cmd, decision, f"wall follower [{self.state}] {name} ({self.case})")
 
-    def step(self, regions: Regions | None, stamp_s: float) -> ControlOutput:
-        """New region minima (or None when no scan arrived) then the command, at one stamp."""
-        if regions is not None:
-            self.update_regions(regions, stamp_s)
-        return self.command(stamp_s)
+    def step(self, inputs: ControlInputs) -> ControlOutput:
+        """New region minima (``inputs.regions``; None when no scan arrived) then the command, at one stamp."""
+        if inputs.regions is not None:
+            self.update_regions(inputs.regions, inputs.stamp_s)
+        return self.command(inputs.stamp_s)

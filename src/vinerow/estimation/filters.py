@@ -35,14 +35,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
+from vinerow.checks import check_choice, check_instance, check_positive
 from vinerow.errors import ConfigError, EstimationError
 from vinerow.geometry import lateral_step, pose_delta
-from vinerow.records import WALL_SIDES, FloatArray, Pose2D, RowEstimate, WallMeasurement, wall_side_sign
-
-DISTANCE_SOURCES = ("perpendicular", "thesis")
+from vinerow.records import DistanceSource, FloatArray, Pose2D, RowEstimate, WallMeasurement, WallSide, wall_side_sign
 
 # Thesis state order, used by both filters: [theta_dot, theta, d_dot, d].
 I_HEADING_RATE, I_HEADING, I_DISTANCE_RATE, I_DISTANCE = 0, 1, 2, 3
@@ -172,18 +172,14 @@ def motion_input(
     return x, p
 
 
-def measurement_vector(wall: WallMeasurement, distance_source: str = "perpendicular") -> FloatArray:
+def measurement_vector(wall: WallMeasurement, distance_source: str = DistanceSource.PERPENDICULAR) -> FloatArray:
     """``y = [heading_deg, distance_m]`` (B.7 line 30), refusing non-finite values.
 
     ``distance_source`` picks vinerow's perpendicular distance or the thesis
     ``|p_base|`` (B.4 line 79).
     """
-    if distance_source == "perpendicular":
-        dist = wall.distance_m
-    elif distance_source == "thesis":
-        dist = wall.thesis_distance_m
-    else:
-        raise ConfigError(f"distance_source must be one of {DISTANCE_SOURCES}, got {distance_source!r}")
+    check_choice(distance_source, "distance_source", DistanceSource)
+    dist = wall.distance_m if distance_source == DistanceSource.PERPENDICULAR else wall.thesis_distance_m
     y = np.array([wall.heading_deg, dist], dtype=np.float64)
     if not np.all(np.isfinite(y)):
         raise EstimationError(f"wall measurement is not finite: heading {wall.heading_deg!r}, distance {dist!r}")
@@ -210,11 +206,6 @@ def _estimate(stamp_s: float, x: FloatArray, p: FloatArray, measured: bool) -> R
     )
 
 
-def _positive(value: float, name: str) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
-
-
 # --- the thesis filter --------------------------------------------------------------------------
 
 
@@ -227,20 +218,19 @@ class ThesisKalmanConfig:
     q_diag: tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)  # B.7 line 19: Q = 0.1*diag([1 1 1 1])
     x0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.5)  # B.7 line 21: x0 = [0 0 0 1.5]'
     p0_diag: tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)  # B.7 line 22: P0 = 0.1*eye(4)
-    distance_source: str = "perpendicular"  # vinerow; "thesis" feeds |p_base| as B.4 computes it
+    distance_source: DistanceSource = DistanceSource.PERPENDICULAR  # vinerow; THESIS feeds |p_base| as B.4 does
     use_stamps: bool = False  # vinerow option: dt from the stamps instead of the fixed 0.15 s
 
     def __post_init__(self) -> None:
-        _positive(self.dt_s, "ThesisKalmanConfig.dt_s")
+        check_positive(self.dt_s, "ThesisKalmanConfig.dt_s")
         if len(self.r_diag) != 2 or len(self.q_diag) != 4 or len(self.x0) != 4 or len(self.p0_diag) != 4:
             raise ConfigError("ThesisKalmanConfig: r_diag needs 2 values, q_diag, x0 and p0_diag need 4")
         for name in ("r_diag", "q_diag", "p0_diag"):
             for v in getattr(self, name):
-                _positive(v, f"ThesisKalmanConfig.{name}")
+                check_positive(v, f"ThesisKalmanConfig.{name}")
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in self.x0):
             raise ConfigError(f"ThesisKalmanConfig.x0 must be finite numbers, got {self.x0!r}")
-        if self.distance_source not in DISTANCE_SOURCES:
-            raise ConfigError(f"distance_source must be one of {DISTANCE_SOURCES}, got {self.distance_source!r}")
+        check_choice(self.distance_source, "ThesisKalmanConfig.distance_source", DistanceSource)
 
 
 class ThesisKalman:
@@ -253,9 +243,7 @@ class ThesisKalman:
     """
 
     def __init__(self, config: ThesisKalmanConfig = ThesisKalmanConfig()) -> None:
-        if not isinstance(config, ThesisKalmanConfig):
-            raise ConfigError(f"config must be a ThesisKalmanConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = check_instance(config, "config", ThesisKalmanConfig)
         self._r = np.diag(np.asarray(config.r_diag, dtype=np.float64))
         self._q = np.diag(np.asarray(config.q_diag, dtype=np.float64))
         self._h = H_SELECT
@@ -306,7 +294,7 @@ class CVKalmanConfig:
     wall_distance_accel_noise_mps2: float = 0.001  # sigma_a of the wall's lateral position
     odometry_yaw_noise_deg: float = 0.05  # odometry yaw error per step of one metre, random walk (per √m)
     odometry_distance_noise_m: float = 0.002  # lateral error from odometry per √m driven
-    wall_side: str = "right"  # which side the followed wall is on (side_sign: its sign on the distance)
+    wall_side: WallSide = WallSide.RIGHT  # which side the followed wall is on (side_sign: its sign on the distance)
     use_odometry: bool = True  # False: ignore the odom argument of update (the robot's motion is process noise)
     heading_noise_deg: float = 1.3  # measurement sigma of the plane's heading (simulated D435 at 0.3 m: 1.28 deg)
     # measurement sigma of the plane's distance, as white noise: the simulated canopy's error at the camera's
@@ -323,7 +311,7 @@ class CVKalmanConfig:
     noise_adapt_rate: float = 0.02  # per measurement (about 50 frames, 1.7 s at 30 Hz)
     max_noise_scale: float = 100.0  # R may grow up to this factor (10 x the sigmas)
     max_predict_s: float = 0.5  # a single prediction step longer than this is split (numerics only)
-    distance_source: str = "perpendicular"  # or "thesis" (|p_base| of B.4)
+    distance_source: DistanceSource = DistanceSource.PERPENDICULAR  # or THESIS (|p_base| of B.4)
     prior_distance_m: float = 1.5  # reported before the first measurement (B.7's x0), with measured=False
 
     def __post_init__(self) -> None:
@@ -343,12 +331,10 @@ class CVKalmanConfig:
             "max_noise_scale",
             "prior_distance_m",
         ):
-            _positive(getattr(self, name), f"CVKalmanConfig.{name}")
+            check_positive(getattr(self, name), f"CVKalmanConfig.{name}")
         chi2_threshold_2dof(self.gate_probability)
-        if self.distance_source not in DISTANCE_SOURCES:
-            raise ConfigError(f"distance_source must be one of {DISTANCE_SOURCES}, got {self.distance_source!r}")
-        if self.wall_side not in WALL_SIDES:
-            raise ConfigError(f"CVKalmanConfig.wall_side must be one of {WALL_SIDES}, got {self.wall_side!r}")
+        check_choice(self.distance_source, "CVKalmanConfig.distance_source", DistanceSource)
+        check_choice(self.wall_side, "CVKalmanConfig.wall_side", WallSide)
         if not 0.0 < self.noise_adapt_rate < 1.0:
             raise ConfigError(f"CVKalmanConfig.noise_adapt_rate must be in (0, 1), got {self.noise_adapt_rate!r}")
         if self.max_noise_scale < 1.0:
@@ -386,9 +372,7 @@ class ConstantVelocityKalman:
     """
 
     def __init__(self, config: CVKalmanConfig = CVKalmanConfig()) -> None:
-        if not isinstance(config, CVKalmanConfig):
-            raise ConfigError(f"config must be a CVKalmanConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = check_instance(config, "config", CVKalmanConfig)
         self._r = np.diag([config.heading_noise_deg**2, config.distance_noise_m**2])
         self._gate = chi2_threshold_2dof(config.gate_probability)
         self._h = H_SELECT
@@ -504,14 +488,14 @@ class ConstantVelocityKalman:
         return _estimate(stamp, x, p, measured=measured)
 
 
-RowFilter = ThesisKalman | ConstantVelocityKalman
+class RowFilter(Protocol):
+    """What the pipeline needs of a filter (``pipeline.FILTERS`` builds them by name): both filters above are one."""
 
+    def update(self, measurement: WallMeasurement | None, stamp_s: float,
+               odom: Pose2D | None = None) -> RowEstimate:
+        """One frame: the measurement (None: no plane), its stamp and optionally the odometry pose."""
+        ...
 
-def make_filter(name: str, thesis: ThesisKalmanConfig, cv: CVKalmanConfig) -> RowFilter:
-    """``"thesis"`` or ``"cv"``."""
-    if name == "thesis":
-        return ThesisKalman(thesis)
-    if name == "cv":
-        return ConstantVelocityKalman(cv)
-    raise ConfigError(f"unknown filter {name!r}; expected 'thesis' or 'cv'")
-
+    def reset(self) -> None:
+        """Forget everything."""
+        ...

@@ -20,8 +20,9 @@ from typing import Any
 
 import numpy as np
 
+from vinerow.checks import check_positive
 from vinerow.errors import InputError
-from vinerow.records import FloatArray
+from vinerow.records import FloatArray, StopCause
 from vinerow.sim.world import Face
 
 ENTRY_M = 1.0  # issue 5: "lateral error on entering the next row": over its first metre
@@ -206,9 +207,9 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
     over its metre 2-3, not skipped).  NaN if the robot was never next to
     the side.  ``row_end_error_m`` is NaN here; :func:`mark_row_ends` fills it.
     """
-    _check_positive(entry_m, "entry_m")
-    _check_positive(tolerance_m, "tolerance_m")
-    _check_positive(bin_m, "bin_m")
+    check_positive(entry_m, "entry_m", error=InputError)
+    check_positive(tolerance_m, "tolerance_m", error=InputError)
+    check_positive(bin_m, "bin_m", error=InputError)
     if len(faces) != len(forward):
         raise InputError(f"row_side_metrics: {len(faces)} faces but {len(forward)} directions")
     t = np.asarray(t, dtype=np.float64)
@@ -264,11 +265,6 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
     return out, lat, head
 
 
-def _check_positive(value: float, name: str) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise InputError(f"{name} must be a positive finite number, got {value!r}")
-
-
 def mark_row_ends(per_side: Sequence[dict[str, Any]], end_errors_m: dict[int, float],
                   false_end_m: float = FALSE_END_M, located_m: float = LOCATED_M) -> list[dict[str, Any]]:
     """Copies of the per-side dicts with where the mission found each row end against the true end.
@@ -282,8 +278,8 @@ def mark_row_ends(per_side: Sequence[dict[str, Any]], end_errors_m: dict[int, fl
     ``row_end_located`` (``|row_end_error_m| <= located_m``; False without an
     end).
     """
-    _check_positive(false_end_m, "false_end_m")
-    _check_positive(located_m, "located_m")
+    check_positive(false_end_m, "false_end_m", error=InputError)
+    check_positive(located_m, "located_m", error=InputError)
     out = [dict(s) for s in per_side]
     for i, err in end_errors_m.items():
         if not (0 <= int(i) < len(out)):
@@ -300,31 +296,33 @@ def mark_row_ends(per_side: Sequence[dict[str, Any]], end_errors_m: dict[int, fl
 
 
 STOP_KINDS = ("lost_row", "side_not_found", "too_close", "obstacle", "other_stop")
+# the kind of each controller stop cause (ControlOutput.cause); a cause not listed, or none, is "other_stop"
+STOP_KIND_OF_CAUSE: dict[str, str] = {
+    StopCause.NO_MEASUREMENT_YET: "lost_row",
+    StopCause.BLIND_DISTANCE: "lost_row",
+    StopCause.BLIND_TIMEOUT: "lost_row",
+    StopCause.SIDE_NOT_FOUND: "side_not_found",
+    StopCause.TOO_CLOSE: "too_close",
+    StopCause.OBSTACLE: "obstacle",
+    StopCause.OBSTACLE_SENSOR_INVALID: "obstacle",
+}
 
 
-def stop_kind(reason: str) -> str:
-    """Classify a controller's stop reason (the texts of control.safety, control.tracking, control.rows).
+def stop_kind(cause: StopCause | str | None) -> str:
+    """The metrics' kind of a controller's stop cause (``ControlOutput.cause``, ``FrameResult.cause``).
 
-    ``lost_row``: the blind limits of ``control.safety.Watchdog`` ("lost
-    row: ...") and its "no measurement yet"; ``side_not_found``: the
-    mission's "row side N not found after X m" (and the ``stopped`` phase
-    after it); ``too_close``: a wall (raw or filtered) closer than the safety
-    limit; ``obstacle``: the forward sensor's "wall in front" or its NaN
-    range; ``other_stop``: anything else.
+    ``lost_row``: the blind limits of ``control.safety.Watchdog`` and its
+    "no measurement yet"; ``side_not_found``: the mission never saw a row
+    side's face (and the ``stopped`` phase after it); ``too_close``: a wall
+    (raw or filtered) closer than the safety limit; ``obstacle``: the forward
+    sensor's obstacle or its NaN range; ``other_stop``: anything else (no
+    cause, the laser follower's scan timeout).  A cause's string value counts
+    as the cause (``"too_close"``).
     """
-    r = reason.lower()
-    if "lost row" in r or "no measurement yet" in r:
-        return "lost_row"
-    if "not found" in r:
-        return "side_not_found"
-    if "too close" in r:
-        return "too_close"
-    if "wall in front" in r or "forward sensor" in r:
-        return "obstacle"
-    return "other_stop"
+    return "other_stop" if cause is None else STOP_KIND_OF_CAUSE.get(cause, "other_stop")
 
 
-def stop_events(t: FloatArray, decision: Sequence[str], reason: Sequence[str],
+def stop_events(t: FloatArray, decision: Sequence[str], reason: Sequence[str], cause: Sequence[StopCause | None],
                 phase: Sequence[str], row_side: Sequence[int | None] | None = None) -> list[dict[str, Any]]:
     """Every stop of a run that is not the mission's end: one entry per run of consecutive ``stop`` frames.
 
@@ -332,14 +330,15 @@ def stop_events(t: FloatArray, decision: Sequence[str], reason: Sequence[str],
     not ``"done"`` (the mission's "mission complete" stop).  Each event has
     ``t_s`` (first stop frame), ``duration_s`` (to the next non-stop frame,
     or to the last frame), ``kind`` (:func:`stop_kind` of the first frame's
-    reason), ``reason``, ``row_side``, ``phase`` and ``resumed`` (a non-stop
-    frame followed: the robot went on by itself).  The time limit is no stop
-    (the loop ends without one).
+    ``cause``), ``reason``, ``row_side``, ``phase`` and ``resumed`` (a
+    non-stop frame followed: the robot went on by itself).  The time limit
+    is no stop (the loop ends without one).
     """
     t = np.asarray(t, dtype=np.float64)
     n = len(t)
-    if not (len(decision) == len(reason) == len(phase) == n) or (row_side is not None and len(row_side) != n):
-        raise InputError("stop_events: t, decision, reason, phase (and row_side) must have the same length")
+    if not (len(decision) == len(reason) == len(cause) == len(phase) == n) or (
+            row_side is not None and len(row_side) != n):
+        raise InputError("stop_events: t, decision, reason, cause, phase (and row_side) must have the same length")
     events: list[dict[str, Any]] = []
     i = 0
     while i < n:
@@ -354,7 +353,7 @@ def stop_events(t: FloatArray, decision: Sequence[str], reason: Sequence[str],
         events.append({
             "t_s": round(float(t[i]), 3),
             "duration_s": round(end_t - float(t[i]), 3),
-            "kind": stop_kind(reason[i]),
+            "kind": stop_kind(cause[i]),
             "reason": reason[i],
             "row_side": None if row_side is None else row_side[i],
             "phase": phase[i],

@@ -27,7 +27,11 @@ from typing import Any
 
 import numpy as np
 
+from vinerow.control.rows import MissionConfig
+from vinerow.control.tracking import TrackingConfig
 from vinerow.errors import ConfigError
+from vinerow.pipeline import CONTROLLERS, FILTERS, PipelineConfig, RowPipeline
+from vinerow.records import ControllerName, FilterName, WallSide
 from vinerow.sim.camera import CameraConfig
 from vinerow.sim.loop import LoopConfig, ProgressCallback, SimResult, run_closed_loop
 from vinerow.sim.metrics import (
@@ -40,9 +44,6 @@ from vinerow.sim.metrics import (
 )
 from vinerow.sim.world import CanopySpec, Face, World, WorldSpec, block_spec
 
-CONTROLLERS = ("thesis", "tracking")
-FILTERS = ("thesis", "cv", "none")
-
 
 @dataclass(frozen=True)
 class Scenario:
@@ -50,8 +51,8 @@ class Scenario:
     description: str
     world: Callable[[int], WorldSpec]  # seed -> world
     camera: CameraConfig = field(default_factory=CameraConfig)
-    controller: str = "thesis"
-    filter: str = "thesis"
+    controller: str = ControllerName.THESIS  # a name in pipeline.CONTROLLERS
+    filter: str = FilterName.THESIS  # a name in pipeline.FILTERS
     start_along_m: float = 1.0
     max_time_s: float = 400.0
     mission: bool = False
@@ -141,29 +142,28 @@ def get_scenario(name: str) -> Scenario:
 
 
 def build_pipeline(controller: str, filter_name: str, speed_mps: float | None, world: World,
-                   rng: np.random.Generator, mission: bool = False) -> Any:
-    """A RowPipeline for a controller and filter name, at the world's followed distance."""
-    from vinerow.pipeline import PipelineConfig, RowPipeline
+                   rng: np.random.Generator, mission: bool = False) -> RowPipeline:
+    """A RowPipeline for a controller and filter name (``pipeline.CONTROLLERS``, ``FILTERS``), at the world's distance.
 
+    ``mission`` (or a controller that needs a map) runs the whole-block mission over :func:`block_sides`.
+    """
     d_des = world.spec.follow.distance_m
     base = PipelineConfig()
-    if controller not in (*CONTROLLERS, "mission"):
-        known = ", ".join((*CONTROLLERS, "mission"))
-        raise ConfigError(f"unknown controller {controller!r}; known controllers: {known}")
-    if filter_name not in FILTERS:
-        raise ConfigError(f"unknown filter {filter_name!r}; known filters: {', '.join(FILTERS)}")
+    CONTROLLERS.check(controller)
+    FILTERS.check(filter_name)
     thesis_c = replace(base.thesis_controller, d_des_m=d_des)
     tracking = replace(base.tracking, d_des_m=d_des)
     if speed_mps is not None:
         thesis_c = replace(thesis_c, straight_speed_mps=speed_mps)
         tracking = replace(tracking, speed_mps=speed_mps)
-    kwargs: dict[str, Any] = {"thesis_controller": thesis_c, "tracking": tracking}
-    if mission or controller == "mission":
-        kwargs["controller"] = "mission"
-        kwargs["mission"] = _mission_config(world, tracking)
+    if mission or CONTROLLERS.needs_map(controller):
+        name = controller if CONTROLLERS.needs_map(controller) else ControllerName.MISSION
+        config = PipelineConfig(filter=filter_name, thesis_controller=thesis_c, tracking=tracking, controller=name,
+                                mission=_mission_config(world, tracking))
     else:
-        kwargs["controller"] = controller
-    return RowPipeline(PipelineConfig(filter=filter_name, **kwargs), rng)
+        config = PipelineConfig(filter=filter_name, thesis_controller=thesis_c, tracking=tracking,
+                                controller=controller)
+    return RowPipeline(config, rng)
 
 
 def block_faces(world: World) -> list[Face]:
@@ -190,14 +190,12 @@ def block_sides(world: World) -> tuple[Any, ...]:
     for f in block_faces(world):
         a, b = f.xy[0], f.xy[-1]
         start, end = (a, b) if f.side == "left" else (b, a)
-        sides.append(RowSide((float(start[0]), float(start[1])), (float(end[0]), float(end[1])), "right", d,
+        sides.append(RowSide((float(start[0]), float(start[1])), (float(end[0]), float(end[1])), WallSide.RIGHT, d,
                              f.name))
     return tuple(sides)
 
 
-def _mission_config(world: World, tracking: Any) -> Any:
-    from vinerow.control.rows import MissionConfig
-
+def _mission_config(world: World, tracking: TrackingConfig) -> MissionConfig:
     return MissionConfig(sides=block_sides(world), tracking=tracking)
 
 
@@ -221,8 +219,8 @@ def run_scenario(
     sc = get_scenario(name)
     rng = np.random.default_rng(seed)
     w = world if world is not None else World.from_spec(sc.world(seed))
-    mission = sc.mission or controller == "mission"
-    ctrl = controller if controller not in (None, "mission") else sc.controller
+    mission = sc.mission or (controller is not None and CONTROLLERS.needs_map(controller))
+    ctrl = controller if controller is not None and not CONTROLLERS.needs_map(controller) else sc.controller
     filt = filter_name or sc.filter
     pipeline = build_pipeline(ctrl, filt, speed_mps, w, np.random.default_rng([seed, 1]), mission=mission)
     start = w.start_pose(along_m=sc.start_along_m)
@@ -233,7 +231,7 @@ def run_scenario(
                              clock=time.perf_counter, mission=mission)
     result.metrics["scenario"] = name
     result.metrics["seed"] = seed
-    result.metrics["controller"] = "mission" if mission else ctrl
+    result.metrics["controller"] = ControllerName.MISSION if mission else ctrl
     result.metrics["filter"] = filt
     if mission:
         _mission_metrics(result, w, pipeline)
@@ -268,7 +266,8 @@ def _mission_metrics(result: SimResult, world: World, pipeline: Any) -> None:
     per_side = mark_row_ends(per_side, end_errors)
     result.metrics["row_sides"] = per_side
     result.metrics["row_sides_done"] = sum(1 for s in per_side if s["coverage"] > 0)
-    stops = stop_events(result.t, result.decision, result.reason, result.extra["phase"], result.extra["row_side"])
+    stops = stop_events(result.t, result.decision, result.reason, result.extra["cause"], result.extra["phase"],
+                        result.extra["row_side"])
     result.metrics.update(mission_summary(per_side, len(result.collisions), stops, result.end_reason))
     # over the whole block the errors are against each side's own face, not the first one
     beside = np.isfinite(lat)
