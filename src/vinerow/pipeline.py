@@ -48,6 +48,7 @@ from vinerow.estimation.filters import (
     ThesisKalman,
     ThesisKalmanConfig,
 )
+from vinerow.estimation.localisation import RowAnchoring
 from vinerow.geometry import Transform, wall_from_plane
 from vinerow.perception.laser import region_minima
 from vinerow.perception.plane import PlaneConfig, fit_plane
@@ -186,7 +187,8 @@ def _tracking_controller(config: PipelineConfig) -> RowController:
 
 def _mission_controller(config: PipelineConfig) -> RowController:
     mission = check_instance(config.mission, "PipelineConfig.mission", MissionConfig)
-    return Mission(replace(mission, tracking=_slow_on_sigma(config, mission.tracking)))
+    return Mission(replace(mission, tracking=_slow_on_sigma(config, mission.tracking)),
+                   RowAnchoring(mission.anchor_length_m))
 
 
 def _thesis_filter(config: PipelineConfig) -> RowFilter | None:

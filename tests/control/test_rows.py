@@ -24,6 +24,7 @@ from vinerow.control.rows import (
 from vinerow.control.tracking import GapConfig, TrackingConfig
 from vinerow.errors import ConfigError, InputError
 from vinerow.estimation.filters import ConstantVelocityKalman
+from vinerow.estimation.localisation import RowAnchoring
 from vinerow.records import Decision, Pose2D
 
 # --- Dubins ------------------------------------------------------------------------------------
@@ -144,7 +145,8 @@ def run_mission(gaps: list[tuple[float, float]], rng: np.random.Generator, durat
         RowSide((0.0, FACE_A), (ROW_LEN, FACE_A), name="row0 north"),
         RowSide((ROW_LEN, FACE_B), (0.0, FACE_B), name="row1 south"),
     )
-    mission = Mission(config or MissionConfig(sides=sides))
+    cfg = config or MissionConfig(sides=sides)
+    mission = Mission(cfg, RowAnchoring(cfg.anchor_length_m))
     kf = ConstantVelocityKalman()
     x, y, yaw, v, dt = -1.0, 0.6, 0.0, 0.0, 1 / 30
     ox, oy, oyaw = x, y, yaw  # the odometry's pose
@@ -215,7 +217,7 @@ def test_mission_config_checks() -> None:
         RowSide((0, 0), (0.5, 0))
     with pytest.raises(ConfigError):
         TurnConfig(turn_radius_factor=0.5)
-    m = Mission(MissionConfig(sides=(side,)))
+    m = Mission(MissionConfig(sides=(side,)), RowAnchoring())
     m.step(ControlInputs(None, None, 1.0, pose=Pose2D()))
     with pytest.raises(InputError):
         m.step(ControlInputs(None, None, 0.5, pose=Pose2D()))
@@ -225,7 +227,7 @@ def test_mission_config_checks() -> None:
 
 def test_mission_is_entering_until_it_is_entry_zone_m_into_the_side() -> None:
     side = RowSide((0.0, FACE_A), (ROW_LEN, FACE_A))
-    mission = Mission(MissionConfig(sides=(side,), entry_zone_m=1.0))
+    mission = Mission(MissionConfig(sides=(side,), entry_zone_m=1.0), RowAnchoring())
     assert mission.phase == "enter"
     assert mission.entering
     seen = wall(0.6, 0.0, 0.0)
@@ -244,7 +246,7 @@ def test_mission_is_entering_until_it_is_entry_zone_m_into_the_side() -> None:
 
 def test_mission_stops_when_the_next_side_is_never_seen(rng: np.random.Generator) -> None:
     sides = (RowSide((0.0, FACE_A), (ROW_LEN, FACE_A)),)
-    mission = Mission(MissionConfig(sides=sides))
+    mission = Mission(MissionConfig(sides=sides), RowAnchoring())
     x, dt = 0.0, 1 / 30
     out = None
     for k in range(3000):
@@ -271,7 +273,7 @@ def test_map_aided_row_end_fires_after_one_metre_near_the_known_end() -> None:
 
 
 def test_mission_stops_for_an_obstacle_ahead() -> None:
-    m = Mission(MissionConfig(sides=(RowSide((0.0, 0.0), (20.0, 0.0)),)))
+    m = Mission(MissionConfig(sides=(RowSide((0.0, 0.0), (20.0, 0.0)),)), RowAnchoring())
     out = m.step(ControlInputs(None, wall(0.6, 0.0), 0.0, obstacle_ahead_m=0.3, pose=Pose2D(0.0, 0.6, 0.0)))
     assert out.decision is Decision.STOP
     assert "in front" in out.reason
@@ -352,7 +354,7 @@ def test_row_anchoring_keeps_the_turn_on_the_map_when_odometry_drifts(drift_deg_
 
 
 def test_to_map_applies_the_correction() -> None:
-    m = Mission(MissionConfig(sides=_sides()))
+    m = Mission(MissionConfig(sides=_sides()), RowAnchoring())
     p = Pose2D(1.0, 2.0, 0.3)
     assert m.to_map(p) == p  # no correction yet
     with pytest.raises(ConfigError):

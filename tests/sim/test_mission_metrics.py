@@ -17,6 +17,7 @@ from vinerow.control.rows import Mission, MissionConfig, RowSide
 from vinerow.control.safety import SafetyConfig, Watchdog
 from vinerow.control.tracking import TrackingController
 from vinerow.errors import InputError
+from vinerow.estimation.localisation import RowAnchoring
 from vinerow.records import Pose2D, StopCause
 from vinerow.sim.loop import SimResult
 from vinerow.sim.metrics import (
@@ -214,7 +215,7 @@ def _lost_row() -> tuple[str, StopCause | None]:
 
 
 def _not_found() -> ControlOutput:
-    m = Mission(MissionConfig(sides=(RowSide((0.0, 0.0), (10.0, 0.0)),)))
+    m = Mission(MissionConfig(sides=(RowSide((0.0, 0.0), (10.0, 0.0)),)), RowAnchoring())
     out = None
     for k in range(200):  # drive along the line, never seeing the face
         out = m.step(ControlInputs(None, None, 0.1 * k, pose=Pose2D(0.1 * k, 0.6, 0.0)))

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
 
@@ -46,7 +47,6 @@ from vinerow.control.interface import ControlInputs, ControlOutput
 from vinerow.control.safety import SafetyConfig, obstacle_danger
 from vinerow.control.tracking import STEERING_MODES, TrackingConfig, TrackingController, max_curvature_per_m
 from vinerow.errors import ConfigError, InputError
-from vinerow.estimation.localisation import RowAnchoring
 from vinerow.geometry import pose_step
 from vinerow.records import (
     STOP_COMMAND,
@@ -369,9 +369,9 @@ class RowEndConfig:
 
     max_gap_m: float = 3.0  # issue 5: gaps of missing vines up to 3 m are never an end
     margin_m: float = 1.0  # plus this: odometry error and the partial planes rejected at the gap edges (~0.4 m)
-    # added to the last measured position along the row, calibrated in the simulator: without partial planes
-    # (PipelineConfig.min_coverage) the last plane is seen before the end (block and block_gaps, seed 0: the 16 ends
-    # were found 0.33 m early with -0.18, the offset calibrated when the camera still took partial planes at the end)
+    # added to the last measured position along the row, calibrated in the simulator: partial planes are no
+    # measurement (PipelineConfig.min_coverage), so the last plane is seen before the end (block and block_gaps,
+    # seed 0; docs/control.md)
     end_offset_m: float = 0.15
     # map-aided early end: the canopy gone for min_blind_m within expected_end_tolerance_m of the side's known end
     expected_end_tolerance_m: float | None = 1.0  # None: camera and distance only
@@ -491,31 +491,55 @@ class RowEnd:
     detected_at: Pose2D
 
 
+class MapAnchoring(Protocol):
+    """The map-from-odometry correction the mission plans in (``estimation.localisation.RowAnchoring`` is one).
+
+    Control may not import estimation: the caller (``pipeline.CONTROLLERS``'s mission factory) passes it in.
+    """
+
+    @property
+    def theta_rad(self) -> float: ...
+
+    @property
+    def correction(self) -> Pose2D: ...
+
+    def to_map(self, pose: Pose2D) -> Pose2D: ...
+
+    def observe(self, pose_map: Pose2D, line: RowSide, estimate: RowEstimate | None, moved_m: float) -> None: ...
+
+    def reset(self) -> None: ...
+
+
 class Mission:
     """Follow each row side in turn: ``step(ControlInputs) -> ControlOutput`` (a ``RowController``).
 
     Needs ``inputs.pose`` (odometry) with every step; its outputs carry the
-    row side, the phase and ``reset_filter``.
+    row side, the phase and ``reset_filter``.  ``anchoring`` corrects the
+    odometry towards the map while a face is seen (row anchoring,
+    ``estimation.localisation.RowAnchoring(config.anchor_length_m)``).
     """
 
-    def __init__(self, config: MissionConfig) -> None:
+    def __init__(self, config: MissionConfig, anchoring: MapAnchoring) -> None:
         check_instance(config, "config", MissionConfig)
         tracking = config.tracking
         need = config.row_end.threshold_m + 1.0
         if tracking.safety.max_blind_distance_m < need:
             # the row-end detector must fire before the controller's own blind stop
             tracking = replace(tracking, safety=replace(tracking.safety, max_blind_distance_m=need))
-        # no re-acquisition gate (TrackingConfig.reacquire) inside a mission: the gate trusts the dead-reckoned state
-        # of the last accepted plane, and on entering a side that plane is often a partial one of the face's first
-        # metre (PipelineConfig.entry_min_coverage), a few centimetres and degrees off; after a short blind stretch
-        # the gate then refused the true face and the robot stopped "lost row" (block scenario).  The mission has
-        # its own guards for gaps instead: the row anchoring's map line and the tracker's set_row_direction
-        # (docs/control.md, "Gaps").  after_m = 1e9 m: the blind stretch that would start the gate never ends
+        # no re-acquisition gate inside a mission (after_m = 1e9 m: the blind stretch that starts it never ends).
+        # What that switches off (TrackingController.step): planes after a blind stretch need not agree with the
+        # dead-reckoned state, and the tracker takes the raw plane only without a filter, not also while the
+        # filter rejects it.  Why: on entering a side the tracker starts from the first plane it sees, often a
+        # partial one (entry_min_coverage) or one the freshly reset filter started on, a few cm and degrees off;
+        # with the gate, every later plane of the true face then "disagreed" with that dead reckoning, and the
+        # robot stopped with "lost row" after some headland turns of the block scenario.  A single row's gap is
+        # different: the state before it comes from metres of good planes.  The mission's gaps are guarded by the
+        # CV filter's chi-square gate, the partial-plane check, the map's row direction and the row-end detector.
         tracking = replace(tracking, reacquire=replace(tracking.reacquire, after_m=1e9))
         self.config = replace(config, tracking=tracking)
         self.tracker = TrackingController(self.config.tracking)
         self.detector = RowEndDetector(self.config.row_end)
-        self.anchoring = RowAnchoring(self.config.anchor_length_m)
+        self.anchoring = anchoring
         self.reset()
 
     def reset(self) -> None:

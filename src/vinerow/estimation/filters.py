@@ -300,8 +300,7 @@ class CVKalmanConfig:
     # measurement sigma of the plane's distance, as white noise: the simulated canopy's error at the camera's
     # height (geometry.wall_from_plane) is 0.36-0.41 cm frame to frame, but about half of it is correlated over
     # 0.3-0.5 m of travel (successive plane windows overlap), which averages down like white noise of about
-    # twice that sigma (docs/control.md, "Correlated distance noise"); it was 2.6 cm as the perpendicular
-    # distance from base_link's origin (the fit's tilt x 0.7 m)
+    # twice that sigma (docs/control.md, "Correlated distance noise")
     distance_noise_m: float = 0.006
     initial_heading_rate_sigma_degps: float = 10.0  # prior on the rates at (re)initialisation
     initial_distance_rate_sigma_mps: float = 0.3
