@@ -8,7 +8,7 @@ layer ``VehicleError``.  The message always names the field, so a user sees
 which value to change::
 
     speed = check_positive(config.speed_mps, "TrackingConfig.speed_mps")
-    side = check_choice(spec["face"], "follow.face", WALL_SIDES, error=InvalidWorld)
+    side = check_choice(spec["face"], "follow.face", tuple(WallSide), error=InvalidWorld)
 
 Booleans are not numbers here (``True`` is not a speed), and NaN or infinity
 is never finite, positive or in range.

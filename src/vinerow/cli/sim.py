@@ -114,16 +114,17 @@ def run(args: argparse.Namespace) -> int:
         return run_sim_bridge(args)
     from vinerow._runtime import compile_notice
     from vinerow.io.report import write_run
+    from vinerow.pipeline import CONTROLLERS, FILTERS
     from vinerow.sim.metrics import metrics_table
-    from vinerow.sim.scenarios import CONTROLLERS, FILTERS, get_scenario
+    from vinerow.sim.scenarios import get_scenario
     from vinerow.sim.world import load_world
 
     # Everything that can be refused is refused before the run: a bad name or --out costs nothing.
     scenario = get_scenario(args.scenario)
-    check_choice(args.controller, (*CONTROLLERS, "mission"), "controller", "--controller")
-    check_choice(args.filter, FILTERS, "filter", "--filter")
-    if args.baseline and (scenario.mission or args.controller == "mission"):
-        what = f"scenario {args.scenario!r}" if scenario.mission else "--controller mission"
+    check_choice(args.controller, CONTROLLERS.names(), "controller", "--controller")
+    check_choice(args.filter, FILTERS.names(), "filter", "--filter")
+    if args.baseline and (scenario.mission or CONTROLLERS.needs_map(args.controller or "")):
+        what = f"scenario {args.scenario!r}" if scenario.mission else f"--controller {args.controller}"
         raise InputError(f"--baseline: the thesis chain follows one row side; {what} is a whole-block mission")
     warn_speed_above_limit("sim", args.speed)
     world = _load_world(args.world, load_world) if args.world is not None else None

@@ -13,11 +13,11 @@ from typing import TYPE_CHECKING
 from vinerow import lazy_exports
 
 if TYPE_CHECKING:
-    from vinerow.control.output import ControlOutput
+    from vinerow.control.interface import ControlInputs, ControlOutput, RowController
     from vinerow.control.rows import (
+        MapAnchoring,
         Mission,
         MissionConfig,
-        MissionOutput,
         PathFollower,
         RowEnd,
         RowEndConfig,
@@ -33,14 +33,16 @@ if TYPE_CHECKING:
     from vinerow.control.wallfollow import WallFollower, WallFollowerConfig
 
 _EXPORTS = {
-    "ControlOutput": "vinerow.control.output",
+    "ControlInputs": "vinerow.control.interface",
+    "ControlOutput": "vinerow.control.interface",
+    "MapAnchoring": "vinerow.control.rows",
+    "RowController": "vinerow.control.interface",
     "ThesisController": "vinerow.control.thesis",
     "ThesisControllerConfig": "vinerow.control.thesis",
     "TrackingConfig": "vinerow.control.tracking",
     "TrackingController": "vinerow.control.tracking",
     "Mission": "vinerow.control.rows",
     "MissionConfig": "vinerow.control.rows",
-    "MissionOutput": "vinerow.control.rows",
     "PathFollower": "vinerow.control.rows",
     "RowEnd": "vinerow.control.rows",
     "RowEndConfig": "vinerow.control.rows",
@@ -55,11 +57,13 @@ _EXPORTS = {
     "WallFollowerConfig": "vinerow.control.wallfollow",
 }
 __all__ = [
+    "ControlInputs",
     "ControlOutput",
+    "MapAnchoring",
     "Mission",
     "MissionConfig",
-    "MissionOutput",
     "PathFollower",
+    "RowController",
     "RowEnd",
     "RowEndConfig",
     "RowEndDetector",

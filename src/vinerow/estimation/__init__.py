@@ -17,11 +17,12 @@ if TYPE_CHECKING:
     from vinerow.estimation.filters import (
         ConstantVelocityKalman,
         CVKalmanConfig,
+        RowFilter,
         ThesisKalman,
         ThesisKalmanConfig,
-        make_filter,
         measurement_vector,
     )
+    from vinerow.estimation.localisation import RowAnchoring
     from vinerow.estimation.odometry import (
         CSV_HEADER,
         EncoderReading,
@@ -41,7 +42,8 @@ _EXPORTS = {
     "ThesisKalmanConfig": "vinerow.estimation.filters",
     "ConstantVelocityKalman": "vinerow.estimation.filters",
     "CVKalmanConfig": "vinerow.estimation.filters",
-    "make_filter": "vinerow.estimation.filters",
+    "RowFilter": "vinerow.estimation.filters",
+    "RowAnchoring": "vinerow.estimation.localisation",
     "measurement_vector": "vinerow.estimation.filters",
     "CSV_HEADER": "vinerow.estimation.odometry",
     "EncoderReading": "vinerow.estimation.odometry",
@@ -69,6 +71,8 @@ __all__ = [
     "OdometryConfig",
     "OdometryEstimate",
     "OdometryResult",
+    "RowAnchoring",
+    "RowFilter",
     "SlipEstimate",
     "SlipEstimator",
     "SlipEstimatorConfig",
@@ -77,7 +81,6 @@ __all__ = [
     "WheelOdometry",
     "estimate_dominant_params",
     "format_encoder_line",
-    "make_filter",
     "measurement_vector",
     "odometry_from_lines",
     "parse_encoder_line",

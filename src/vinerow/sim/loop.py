@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from vinerow.config import CameraMount, RobotGeometry
 from vinerow.errors import SimulationError
 from vinerow.estimation.odometry import EncoderReading, OdometryConfig, WheelOdometry
-from vinerow.records import DriveCommand, FloatArray, Pose2D, SteeringMode, VelocityCommand
+from vinerow.records import DriveCommand, FloatArray, Pose2D, SteeringMode, StopCause, VelocityCommand
 from vinerow.sim.camera import CameraConfig, CropHint, DepthCamera
 from vinerow.sim.metrics import (
     count_changes,
@@ -218,12 +218,14 @@ class _Recorder:
     fh: list[float] = field(default_factory=list)
     row_side: list[int | None] = field(default_factory=list)
     phase: list[str] = field(default_factory=list)
+    cause: list[StopCause | None] = field(default_factory=list)  # FrameResult.cause
 
     def add(self, t: float, pose: Pose2D, mode: SteeringMode, frame: FrameResult) -> None:
         """One camera frame: the true pose and mode before it, what the pipeline measured, filtered and decided."""
         wall, est = frame.wall, frame.estimate
         self.row_side.append(frame.row_side)
         self.phase.append(frame.phase)
+        self.cause.append(frame.cause)
         self.t.append(t)
         self.x.append(pose.x_m)
         self.y.append(pose.y_m)
@@ -372,6 +374,7 @@ class _ClosedLoop:
         result.metrics["odometry_max_error_m"] = round(run.odometry_error_m, 4)
         result.extra["row_side"] = self.rec.row_side
         result.extra["phase"] = self.rec.phase
+        result.extra["cause"] = self.rec.cause
         frames = max(run.frames, 1)
         result.extra["timing_ms_per_frame"] = {
             "render": 1e3 * run.render_s / frames,

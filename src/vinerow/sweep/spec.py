@@ -242,13 +242,13 @@ def check_value(name: str, value: Any, base_dir: Path | None) -> Any:
 
         return check_choice(value, "scenario", tuple(SCENARIOS))
     if name == "controller":
-        from vinerow.sim.scenarios import CONTROLLERS
+        from vinerow.pipeline import CONTROLLERS
 
-        return check_choice(value, "controller", (*CONTROLLERS, "mission"))
+        return check_choice(value, "controller", CONTROLLERS.names())
     if name == "filter":
-        from vinerow.sim.scenarios import FILTERS
+        from vinerow.pipeline import FILTERS
 
-        return check_choice(value, "filter", FILTERS)
+        return check_choice(value, "filter", FILTERS.names())
     if name in ("speed_mps", "max_time_s"):
         return check_positive(value, name)
     if name == "world_file":
