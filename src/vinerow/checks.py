@@ -98,3 +98,13 @@ def check_instance(value: object, name: str, kind: type[T], error: ErrorClass = 
 def check_optional_positive(value: object, name: str, error: ErrorClass = ConfigError) -> float | None:
     """None, or a positive finite number."""
     return None if value is None else check_positive(value, name, error)
+
+
+def check_stamp(stamp_s: object, last_s: float | None, error: ErrorClass = ConfigError) -> float:
+    """A finite time stamp in seconds, not before ``last_s`` (None: the first one)."""
+    if not _is_number(stamp_s) or not math.isfinite(stamp_s):  # type: ignore[arg-type]
+        raise error(f"stamp must be a finite number of seconds, got {stamp_s!r}")
+    stamp = float(stamp_s)  # type: ignore[arg-type]
+    if last_s is not None and stamp < last_s:
+        raise error(f"time went backwards: stamp {stamp:.6f} s after {last_s:.6f} s")
+    return stamp

@@ -199,5 +199,5 @@ def test_outputs_into_an_impossible_folder_is_an_input_error(tmp_path: Path) -> 
     result = replay_bag(bag)
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with pytest.raises(InputError, match="cannot create output folder"):
+    with pytest.raises(InputError, match=r"output folder .* cannot write there"):
         write_outputs(result, blocker / "sub")

@@ -9,7 +9,6 @@ import os
 import re
 import stat
 import sys
-import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, NoReturn
@@ -27,13 +26,19 @@ def existing_file(text: str) -> Path:
     return path
 
 
-def finite_float(text: str) -> float:
+def _plain_number(text: str, kind: type[int] | type[float], what: str) -> Any:
+    """``kind(text)`` for a plain decimal (Python also reads ``1_000``); ArgumentTypeError naming ``what``."""
     try:
-        value = float(text)
+        value = kind(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not {what}: {text!r}") from None
     if "_" in text:
         raise argparse.ArgumentTypeError(f"not a plain number: {text!r}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    value: float = _plain_number(text, float, "a number")
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
     return value
@@ -82,10 +87,7 @@ def read_input(path: Path, max_bytes: int, what: str) -> bytes:
 
 
 def nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    value: int = _plain_number(text, int, "a whole number")
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0: {text!r}")
     return value
@@ -106,13 +108,6 @@ def print_json(obj: Any) -> None:
     sys.stdout.write("\n")
 
 
-def _probe_write(folder: Path) -> None:
-    """Create and delete a file in ``folder`` (os.access says yes to root and on read-only mounts); OSError if not."""
-    fd, probe = tempfile.mkstemp(prefix=".vinerow-probe-", dir=folder)
-    os.close(fd)
-    os.unlink(probe)
-
-
 def _refuse_file(path: Path, flag: str) -> None:
     if path.exists() and not path.is_dir():
         raise InputError(f"{flag} {path} exists and is not a folder")
@@ -126,13 +121,9 @@ def ensure_out_dir(path: Path, flag: str = "--out") -> Path:
     on a read-only file system, /proc, ...) or a folder that refuses a file
     raise :class:`InputError` with one line naming the flag.
     """
-    _refuse_file(path, flag)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        _probe_write(path)
-    except OSError as exc:
-        raise InputError(f"{flag} {path}: cannot write there ({exc.strerror or exc})") from None
-    return path
+    from vinerow.io.atomic import prepare_out_dir
+
+    return prepare_out_dir(path, flag)
 
 
 def check_out_dir(path: Path, flag: str = "--out") -> Path:
@@ -141,6 +132,8 @@ def check_out_dir(path: Path, flag: str = "--out") -> Path:
     The path must be a folder or not exist yet; its nearest existing ancestor
     must be a folder in which a file can be created (tried for real).  Raises :class:`InputError`.
     """
+    from vinerow.io.atomic import probe_write
+
     _refuse_file(path, flag)
     probe_dir = path.absolute()
     while not probe_dir.exists():
@@ -148,7 +141,7 @@ def check_out_dir(path: Path, flag: str = "--out") -> Path:
     if not probe_dir.is_dir():
         raise InputError(f"{flag} {path}: {probe_dir} is not a folder")
     try:
-        _probe_write(probe_dir)
+        probe_write(probe_dir)
     except OSError as exc:
         raise InputError(f"{flag} {path}: cannot write in {probe_dir} ({exc.strerror or exc})") from None
     return path

@@ -69,20 +69,9 @@ def register(subparsers: Any) -> None:
         "--threshold", type=positive_float, default=0.01, metavar="M", help="inlier distance in metres (default 0.01)"
     )
     p.add_argument("--no-crop", action="store_true", help="use every finite point (no crop box)")
-    p.add_argument(
-        "--crop-z",
-        type=finite_float,
-        nargs=2,
-        metavar=("MIN", "MAX"),
-        help="crop box depth interval in metres (default 0.1 1.0)",
-    )
-    p.add_argument(
-        "--crop-y",
-        type=finite_float,
-        nargs=2,
-        metavar=("MIN", "MAX"),
-        help="crop box vertical interval in metres, y down (default -0.6 0.3)",
-    )
+    for flag, what in (("--crop-z", "depth interval in metres (default 0.1 1.0)"),
+                       ("--crop-y", "vertical interval in metres, y down (default -0.6 0.3)")):
+        p.add_argument(flag, type=finite_float, nargs=2, metavar=("MIN", "MAX"), help=f"crop box {what}")
     p.add_argument("--seed", type=nonnegative_int, default=0, metavar="N", help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     p.set_defaults(func=run)

@@ -45,7 +45,7 @@ from vinerow.checks import check_choice, check_instance, check_positive
 from vinerow.config import RobotGeometry
 from vinerow.control.interface import ControlInputs, ControlOutput
 from vinerow.control.safety import SafetyConfig, obstacle_danger
-from vinerow.control.tracking import STEERING_MODES, TrackingConfig, TrackingController, max_curvature_per_m
+from vinerow.control.tracking import STEERING_MODES, TrackingConfig, TrackingController, curvature_limit_per_m
 from vinerow.errors import ConfigError, InputError
 from vinerow.geometry import pose_step
 from vinerow.records import (
@@ -277,8 +277,7 @@ class TurnConfig:
 
     @property
     def max_curvature_per_m(self) -> float:
-        g = self.geometry
-        return max_curvature_per_m(self.mode, g.wheelbase_m, g.track_m, g.steering_angle_deg)
+        return curvature_limit_per_m(self.mode, self.geometry)
 
     @property
     def radius_m(self) -> float:

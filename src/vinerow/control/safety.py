@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from vinerow.checks import check_stamp as _check_stamp
 from vinerow.errors import ConfigError, InputError
 from vinerow.records import StopCause, WallMeasurement
 
@@ -54,11 +55,7 @@ class SafetyConfig:
 
 def check_stamp(stamp_s: float, last_s: float | None) -> float:
     """A finite, non-decreasing stamp, else :class:`InputError`."""
-    if not isinstance(stamp_s, (int, float)) or not math.isfinite(stamp_s):
-        raise InputError(f"stamp must be a finite number of seconds, got {stamp_s!r}")
-    if last_s is not None and stamp_s < last_s:
-        raise InputError(f"time went backwards: stamp {stamp_s:.6f} s after {last_s:.6f} s")
-    return float(stamp_s)
+    return _check_stamp(stamp_s, last_s, error=InputError)
 
 
 def wall_danger(wall: WallMeasurement, config: SafetyConfig) -> tuple[str, bool]:

@@ -88,6 +88,11 @@ def max_curvature_per_m(mode: str, wheelbase_m: float, track_m: float, steering_
     return 1.0 / (track_m / 2.0 + base / math.tan(math.radians(steering_angle_deg)))
 
 
+def curvature_limit_per_m(mode: str, geometry: RobotGeometry) -> float:
+    """:func:`max_curvature_per_m` of a steering mode for a robot's geometry."""
+    return max_curvature_per_m(mode, geometry.wheelbase_m, geometry.track_m, geometry.steering_angle_deg)
+
+
 def _check_all(config: object, names: tuple[str, ...], allow_zero: bool = False) -> None:
     prefix = type(config).__name__
     for name in names:
@@ -211,8 +216,7 @@ class TrackingConfig:
     @property
     def max_curvature_per_m(self) -> float:
         """:func:`max_curvature_per_m` of this mode and geometry (0.629 /m in 2wd, 1.064 /m in 4wd)."""
-        g = self.geometry
-        return max_curvature_per_m(self.mode, g.wheelbase_m, g.track_m, g.steering_angle_deg)
+        return curvature_limit_per_m(self.mode, self.geometry)
 
     @property
     def side_sign(self) -> float:

@@ -39,7 +39,7 @@ from typing import Protocol
 
 import numpy as np
 
-from vinerow.checks import check_choice, check_instance, check_positive
+from vinerow.checks import check_choice, check_instance, check_positive, check_stamp
 from vinerow.errors import ConfigError, EstimationError
 from vinerow.geometry import lateral_step, pose_delta
 from vinerow.records import DistanceSource, FloatArray, Pose2D, RowEstimate, WallMeasurement, WallSide, wall_side_sign
@@ -187,11 +187,7 @@ def measurement_vector(wall: WallMeasurement, distance_source: str = DistanceSou
 
 
 def _check_stamp(stamp_s: float, last_s: float | None) -> float:
-    if not isinstance(stamp_s, (int, float)) or not math.isfinite(stamp_s):
-        raise EstimationError(f"stamp must be a finite number of seconds, got {stamp_s!r}")
-    if last_s is not None and stamp_s < last_s:
-        raise EstimationError(f"time went backwards: stamp {stamp_s:.6f} s after {last_s:.6f} s")
-    return float(stamp_s)
+    return check_stamp(stamp_s, last_s, error=EstimationError)
 
 
 def _estimate(stamp_s: float, x: FloatArray, p: FloatArray, measured: bool) -> RowEstimate:

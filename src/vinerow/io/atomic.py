@@ -27,6 +27,31 @@ from pathlib import Path
 from types import TracebackType
 
 STAGING_PREFIX = ".vinerow-partial-"
+PROBE_PREFIX = ".vinerow-probe-"
+
+
+def prepare_out_dir(path: str | Path, flag: str = "output folder") -> Path:
+    """Create an output folder and prove a file can be created in it (``os.access`` says yes to root and on
+    read-only mounts, so a file is tried for real); :class:`~vinerow.errors.InputError` in one line naming
+    ``flag`` if the path is a file, cannot be created or refuses a file."""
+    from vinerow.errors import InputError
+
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{flag} {out} exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe_write(out)
+    except OSError as exc:
+        raise InputError(f"{flag} {out}: cannot write there ({exc.strerror or exc})") from None
+    return out
+
+
+def probe_write(folder: Path) -> None:
+    """Create and delete a file in ``folder``; OSError if that fails."""
+    fd, probe = tempfile.mkstemp(prefix=PROBE_PREFIX, dir=folder)
+    os.close(fd)
+    os.unlink(probe)
 
 
 @contextlib.contextmanager

@@ -33,7 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vinerow.config import BASE_FRAME, CAMERA_FRAME
-from vinerow.errors import BagError, InputError
+from vinerow.errors import BagError
+from vinerow.io.atomic import prepare_out_dir
 from vinerow.io.bags import BagReport, CloudFrame, open_clouds
 from vinerow.records import Plane
 
@@ -400,10 +401,7 @@ class ReplayOutputs:
 
 def write_outputs(result: ReplayResult, out_dir: Path) -> ReplayOutputs:
     """Write ``frames.csv``, ``fig_4_7.png`` and ``replay.mcap`` into ``out_dir`` (created if needed)."""
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create output folder {out_dir}: {exc.strerror}") from None
+    prepare_out_dir(out_dir)
     return ReplayOutputs(
         csv=write_csv(result, out_dir / "frames.csv"),
         plot=write_plot(result, out_dir / "fig_4_7.png"),

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from vinerow.config import MAP_FRAME
-from vinerow.errors import InputError
+from vinerow.io.atomic import prepare_out_dir
 from vinerow.io.jsonable import to_jsonable
 from vinerow.io.plots import (
     DECISION_COLORS,
@@ -53,17 +53,6 @@ TRAJECTORY_COLUMNS = (
     "t", "x", "y", "yaw", "mode", "decision", "lateral_error_m", "heading_error_deg", "measured_distance_m",
     "filtered_distance_m", "measured_heading_deg", "filtered_heading_deg",
 )
-
-
-def _prepare(out_dir: Path) -> Path:
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"output folder {out} exists and is not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create output folder {out}: {exc.strerror}") from None
-    return out
 
 
 def write_trajectory_csv(result: SimResult, path: Path) -> None:
@@ -335,7 +324,7 @@ def write_run(result: SimResult, out_dir: Path, baseline_metrics: Mapping[str, A
     ``baseline_metrics`` (the metrics dict of a thesis-chain run, as ``vinerow
     sim --baseline`` passes it) adds a baseline column to the report's summary.
     """
-    out = _prepare(out_dir)
+    out = prepare_out_dir(out_dir)
     paths = {
         "trajectory": out / "trajectory.csv",
         "world": out / "world.json",
@@ -384,7 +373,7 @@ def compare_table(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def write_compare(rows: Sequence[dict[str, Any]], out_dir: Path) -> dict[str, Path]:
-    out = _prepare(out_dir)
+    out = prepare_out_dir(out_dir)
     paths = {"csv": out / "compare.csv", "json": out / "compare.json", "plot": out / "compare.png"}
     with paths["csv"].open("w", newline="") as fh:
         w = csv.writer(fh)

@@ -24,9 +24,9 @@ from vinerow.errors import ConfigError, VinerowError
 from vinerow.io.gamepad import XPAD_USB_LAYOUT, EvdevLayout, open_gamepad
 from vinerow.ros._node import Throttle, init_node, param
 from vinerow.ros.messages import joy_msg
+from vinerow.ros.topics import JOY as TOPIC_JOY
 from vinerow.vehicle.teleop import Gamepad
 
-TOPIC_JOY = "/joy"
 LAYOUTS = {"bluetooth": EvdevLayout(), "xpad": XPAD_USB_LAYOUT}
 
 

@@ -30,14 +30,13 @@ from vinerow.records import VelocityCommand
 from vinerow.ros._node import RosNode, param, spin
 from vinerow.ros.messages import command_from_twist, joy_fields, robo_io_class, robo_io_from_status, twist_from_command
 from vinerow.ros.recorder import DEFAULT_TOPICS, BagRecorder
+from vinerow.ros.topics import IO_STATUS as TOPIC_IO
+from vinerow.ros.topics import JOY as TOPIC_JOY
+from vinerow.ros.topics import PLANNER_CMD_VEL_GLOBAL as TOPIC_PLANNER
+from vinerow.ros.topics import ROBOT_CMD_VEL as TOPIC_CMD
+from vinerow.ros.topics import STATE as TOPIC_STATE
 from vinerow.vehicle.arbiter import Arbiter, ArbiterConfig
 from vinerow.vehicle.teleop import JoyState
-
-TOPIC_JOY = "/joy"  # B.5 line 171
-TOPIC_PLANNER = "/cmd_vel"  # B.5 line 173
-TOPIC_CMD = "/robo_explorer/cmd_vel"  # B.5 line 168
-TOPIC_IO = "/robo_explorer/io_status"  # B.5 line 169
-TOPIC_STATE = "/robo_explorer/state"  # B.5 line 170
 
 
 class JoyNode(RosNode):

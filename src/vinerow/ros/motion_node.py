@@ -40,11 +40,10 @@ from vinerow.ros.messages import (
     twist_from_command,
     wall_class,
 )
-
-TOPIC_WALL = "/wallinfo/LatCam_frame"  # B.4 line 187
-TOPIC_CMD_VEL = "cmd_vel"  # B.4 line 175
-TOPIC_POINT = "wallinfo/base_frame/point"  # B.4 line 176
-TOPIC_POLYGON = "wallinfo/base_frame/polygon"  # B.4 line 177
+from vinerow.ros.topics import PLANNER_CMD_VEL as TOPIC_CMD_VEL
+from vinerow.ros.topics import WALL as TOPIC_WALL
+from vinerow.ros.topics import WALL_POINT as TOPIC_POINT
+from vinerow.ros.topics import WALL_POLYGON as TOPIC_POLYGON
 
 
 class MotionNode(RosNode):

@@ -32,11 +32,10 @@ from vinerow.ros.messages import (
     transform_msg,
     yaw_quaternion,
 )
-
-TOPIC_ENC = "/robo_explorer/enc"  # B.6 line 178
-TOPIC_STATE = "/robo_explorer/state"  # B.6 line 177
-TOPIC_CMD = "/robo_explorer/cmd_vel"  # B.6 line 176
-TOPIC_ODOM = "/robo_explorer/odom"  # B.6 line 175
+from vinerow.ros.topics import ENCODERS as TOPIC_ENC
+from vinerow.ros.topics import ODOM as TOPIC_ODOM
+from vinerow.ros.topics import ROBOT_CMD_VEL as TOPIC_CMD
+from vinerow.ros.topics import STATE as TOPIC_STATE
 
 
 class OdomNode(RosNode):

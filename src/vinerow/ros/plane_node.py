@@ -38,10 +38,9 @@ from vinerow.pipeline import PipelineConfig
 from vinerow.ros._node import RosNode, json_string, param, spin
 from vinerow.ros.messages import cloud_from_points, points_from_cloud, stamp_to_s, wall_class, wall_msg_from_plane
 from vinerow.ros.stats import FrameStats
-
-TOPIC_CLOUD = "/LatCam/depth/color/points"  # B.3 line 47
-TOPIC_WALL = "/wallinfo/LatCam_frame"  # B.3 line 43
-TOPIC_CROPPED = "/wallinfo/pc"  # B.3 line 45
+from vinerow.ros.topics import CLOUD as TOPIC_CLOUD
+from vinerow.ros.topics import CROPPED as TOPIC_CROPPED
+from vinerow.ros.topics import WALL as TOPIC_WALL
 
 
 def plane_config_from_params(rospy: Any) -> PlaneConfig:

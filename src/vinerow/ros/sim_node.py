@@ -45,13 +45,15 @@ from vinerow.vehicle.kinematics import steer_limit_rad
 if TYPE_CHECKING:
     from vinerow.sim.contact import SoilAt
 
-TOPIC_CLOUD = "/LatCam/depth/color/points"
-TOPIC_SCAN = "/m2wr/laser/scan"
-TOPIC_ENC = "/robo_explorer/enc"
-TOPIC_JOY = "/joy"
-TOPIC_TRUTH = "/sim/ground_truth"
-TOPIC_CMD = "/robo_explorer/cmd_vel"
-TOPIC_IO = "/robo_explorer/io_status"
+from vinerow.ros.topics import (
+    CLOUD as TOPIC_CLOUD,
+    SCAN as TOPIC_SCAN,
+    ENCODERS as TOPIC_ENC,
+    JOY as TOPIC_JOY,
+    GROUND_TRUTH as TOPIC_TRUTH,
+    ROBOT_CMD_VEL as TOPIC_CMD,
+    IO_STATUS as TOPIC_IO,
+)
 
 JOY_RATE_HZ = 20.0  # the scripted pad's message rate
 REST_AXES = (0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0)  # sticks centred, triggers released (+1), D-pad centred

@@ -15,14 +15,13 @@ never written again.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
 from vinerow.errors import InputError
+from vinerow.io import atomic
 from vinerow.io.jsonable import to_jsonable
 
 RUNS_FILE = "runs.jsonl"
@@ -30,15 +29,9 @@ RUNS_FILE = "runs.jsonl"
 
 def prepare_out_dir(path: Path) -> Path:
     """Create the output folder and prove a file can be written in it; InputError (one line) if not."""
-    path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise InputError(f"--out {path} exists and is not a folder")
+    path = atomic.prepare_out_dir(path, "--out")
+    runs = path / RUNS_FILE
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".vinerow-probe-", dir=path)
-        os.close(fd)
-        os.unlink(probe)
-        runs = path / RUNS_FILE
         if runs.exists():
             with runs.open("a"):
                 pass
