@@ -45,15 +45,13 @@ from vinerow.vehicle.kinematics import steer_limit_rad
 if TYPE_CHECKING:
     from vinerow.sim.contact import SoilAt
 
-from vinerow.ros.topics import (
-    CLOUD as TOPIC_CLOUD,
-    SCAN as TOPIC_SCAN,
-    ENCODERS as TOPIC_ENC,
-    JOY as TOPIC_JOY,
-    GROUND_TRUTH as TOPIC_TRUTH,
-    ROBOT_CMD_VEL as TOPIC_CMD,
-    IO_STATUS as TOPIC_IO,
-)
+from vinerow.ros.topics import CLOUD as TOPIC_CLOUD
+from vinerow.ros.topics import ENCODERS as TOPIC_ENC
+from vinerow.ros.topics import GROUND_TRUTH as TOPIC_TRUTH
+from vinerow.ros.topics import IO_STATUS as TOPIC_IO
+from vinerow.ros.topics import JOY as TOPIC_JOY
+from vinerow.ros.topics import ROBOT_CMD_VEL as TOPIC_CMD
+from vinerow.ros.topics import SCAN as TOPIC_SCAN
 
 JOY_RATE_HZ = 20.0  # the scripted pad's message rate
 REST_AXES = (0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0)  # sticks centred, triggers released (+1), D-pad centred
