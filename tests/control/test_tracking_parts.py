@@ -156,3 +156,19 @@ def test_search_moves_the_line_away_only_when_blind_longer_than_a_gap() -> None:
 def test_gate_config_refuses_bad_values(bad: dict[str, float]) -> None:
     with pytest.raises(ConfigError, match="ReacquireConfig"):
         ReacquireConfig(**bad)
+
+
+def test_reacquire_after_none_is_no_gate_and_zero_is_refused() -> None:
+    assert ReacquireConfig(after_m=None).after_m is None
+    with pytest.raises(ConfigError, match=r"ReacquireConfig\.after_m"):
+        ReacquireConfig(after_m=0.0)
+
+
+def test_the_mission_switches_the_reacquisition_gate_off() -> None:
+    from vinerow.control.rows import Mission, MissionConfig, RowSide
+    from vinerow.estimation.localisation import RowAnchoring
+
+    side = RowSide((0.0, 0.0), (10.0, 0.0))
+    mission = Mission(MissionConfig(sides=(side,)), RowAnchoring())
+    assert mission.tracker.config.reacquire.after_m is None
+    assert TrackingConfig().reacquire.after_m == 0.1  # a single row keeps the gate

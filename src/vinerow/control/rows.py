@@ -525,7 +525,7 @@ class Mission:
         if tracking.safety.max_blind_distance_m < need:
             # the row-end detector must fire before the controller's own blind stop
             tracking = replace(tracking, safety=replace(tracking.safety, max_blind_distance_m=need))
-        # no re-acquisition gate inside a mission (after_m = 1e9 m: the blind stretch that starts it never ends).
+        # no re-acquisition gate inside a mission (ReacquireConfig.after_m = None).
         # What that switches off (TrackingController.step): planes after a blind stretch need not agree with the
         # dead-reckoned state, and the tracker takes the raw plane only without a filter, not also while the
         # filter rejects it.  Why: on entering a side the tracker starts from the first plane it sees, often a
@@ -534,7 +534,7 @@ class Mission:
         # robot stopped with "lost row" after some headland turns of the block scenario.  A single row's gap is
         # different: the state before it comes from metres of good planes.  The mission's gaps are guarded by the
         # CV filter's chi-square gate, the partial-plane check, the map's row direction and the row-end detector.
-        tracking = replace(tracking, reacquire=replace(tracking.reacquire, after_m=1e9))
+        tracking = replace(tracking, reacquire=replace(tracking.reacquire, after_m=None))
         self.config = replace(config, tracking=tracking)
         self.tracker = TrackingController(self.config.tracking)
         self.detector = RowEndDetector(self.config.row_end)

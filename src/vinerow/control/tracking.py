@@ -132,7 +132,7 @@ class ReacquireConfig:
     Through a gap the camera sees gap edges, trunks and posts that are not the face (docs/control.md, "Gaps").
     """
 
-    after_m: float = 0.1
+    after_m: float | None = 0.1  # None: no gate (the mission's choice, docs/control.md "Row ends")
     probation_m: float = 0.3  # planes must agree over this much travel before the state follows them
     window_m: float = 0.10  # |e_measured - e_dead_reckoned| allowed, plus growth per blind metre
     growth: float = 0.08  # per blind metre (the face beyond a gap is often 0.1 m off the face before it)
@@ -142,7 +142,8 @@ class ReacquireConfig:
     consistency_deg: float = 6.0
 
     def __post_init__(self) -> None:
-        _check_all(self, ("after_m", "probation_m", "window_m", "window_deg", "consistency_m", "consistency_deg"))
+        check_optional_positive(self.after_m, "ReacquireConfig.after_m")
+        _check_all(self, ("probation_m", "window_m", "window_deg", "consistency_m", "consistency_deg"))
         _check_all(self, ("growth",), allow_zero=True)
 
 
@@ -557,7 +558,9 @@ class TrackingController:
         if stop is not None:
             return stop
         raw = (wall.distance_m, wall.heading_deg) if wall is not None and raw_ok else None
-        reacquiring = (watch.blind_distance_m >= c.reacquire.after_m and self._have_state) or self.gate.active
+        after_m = c.reacquire.after_m
+        reacquiring = (after_m is not None and watch.blind_distance_m >= after_m and self._have_state) \
+            or self.gate.active
         if cand is None and raw is not None and (inputs.estimate is None or reacquiring):
             # no filter, or the filter still rejects a face that the raw plane shows
             cand = ("raw", raw[0], raw[1], 0.0)
