@@ -138,7 +138,7 @@ def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: st
     assert summary["frames"] == len(got)
     # real time without a growing backlog: the latency does not climb over the 4 s (absolute times depend on the
     # machine's load and are not asserted here; docs/ros.md gives them, printed by this test with -s)
-    assert abs(summary["latency_ms_trend"]) < 20.0, summary
+    assert summary["latency_ms_trend"] < 20.0, summary  # a backlog grows the latency; a falling one is fine
     assert summary["process_ms_p50"] > 0.0, summary
     # the motion node saw the same walls: 0.6 m / cos from the camera + 0.29 m mount = 0.887 m from base_link.
     # The wall is turned by atan(0.1) = 5.7 deg: nx = +sin(5.7 deg) = +0.0995 in base_link (camera x = -base x),

@@ -607,19 +607,7 @@ def _section(obj: Mapping[str, Any], key: str) -> Mapping[str, Any]:
     return value
 
 
-def spec_from_dict(obj: Any) -> WorldSpec:
-    """Parse and validate a world description (the JSON object of docs/world-format.md)."""
-    if not isinstance(obj, Mapping):
-        raise InvalidWorld("a world file must hold one JSON object")
-    fmt = obj.get("format", FORMAT_NAME)
-    if fmt != FORMAT_NAME:
-        raise InvalidWorld(f"format must be {FORMAT_NAME!r}, got {fmt!r}")
-    version = _get(obj, "version", "")
-    if isinstance(version, bool) or version != FORMAT_VERSION:
-        raise InvalidWorld(f"version: unsupported world format version {version!r} (expected {FORMAT_VERSION})")
-    seed = _get(obj, "seed", "")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InvalidWorld(f"seed must be a non-negative integer, got {seed!r}")
+def _rows_from(obj: Mapping[str, Any]) -> tuple[RowSpec, ...]:
     rows_raw = _get(obj, "rows", "")
     if not isinstance(rows_raw, list):
         raise InvalidWorld("rows must be a list of row objects")
@@ -634,9 +622,13 @@ def spec_from_dict(obj: Any) -> WorldSpec:
         gaps = tuple(_pair(g, f"rows[{r}].gaps[{i}]") for i, g in enumerate(_list(row.get("gaps", []),
                                                                                      f"rows[{r}].gaps")))
         rows.append(RowSpec(name, centerline, gaps))
+    return tuple(rows)
+
+
+def _canopy_from(obj: Mapping[str, Any]) -> CanopySpec:
     d = CanopySpec()
     c = _section(obj, "canopy")
-    canopy = CanopySpec(
+    return CanopySpec(
         thickness_m=_pair(c.get("thickness_m", d.thickness_m), "canopy.thickness_m"),
         bottom_m=_pair(c.get("bottom_m", d.bottom_m), "canopy.bottom_m"),
         top_m=_pair(c.get("top_m", d.top_m), "canopy.top_m"),
@@ -645,14 +637,20 @@ def spec_from_dict(obj: Any) -> WorldSpec:
         relief_m=_num(c.get("relief_m", d.relief_m), "canopy.relief_m"),
         station_m=_num(c.get("station_m", d.station_m), "canopy.station_m"),
     )
+
+
+def _posts_from(obj: Mapping[str, Any]) -> PostSpec:
     dp = PostSpec()
     p = _section(obj, "posts")
     end_posts = p.get("end_posts", dp.end_posts)
     if not isinstance(end_posts, bool):
         raise InvalidWorld(f"posts.end_posts must be true or false, got {end_posts!r}")
-    posts = PostSpec(**{k: _num(p.get(k, getattr(dp, k)), f"posts.{k}") for k in
-                        ("spacing_m", "radius_m", "height_m", "vine_spacing_m", "trunk_radius_m")},
-                     end_posts=end_posts)
+    return PostSpec(**{k: _num(p.get(k, getattr(dp, k)), f"posts.{k}") for k in
+                       ("spacing_m", "radius_m", "height_m", "vine_spacing_m", "trunk_radius_m")},
+                    end_posts=end_posts)
+
+
+def _ground_from(obj: Mapping[str, Any]) -> tuple[str, tuple[SoilRegion, ...]]:
     g = _section(obj, "ground")
     soil = g.get("soil", "firm")
     if not isinstance(soil, str):
@@ -666,24 +664,40 @@ def spec_from_dict(obj: Any) -> WorldSpec:
             raise InvalidWorld(f"ground.soil_regions[{i}].soil must be a soil name")
         regions.append(SoilRegion(name, _points(_get(reg, "polygon", f"ground.soil_regions[{i}]."),
                                                 f"ground.soil_regions[{i}].polygon")))
+    return soil, tuple(regions)
+
+
+def _follow_from(obj: Mapping[str, Any]) -> FollowSpec:
     fo = _section(obj, "follow")
     df = FollowSpec()
     row_idx = fo.get("row", df.row)
     if isinstance(row_idx, bool) or not isinstance(row_idx, int):
         raise InvalidWorld(f"follow.row must be an integer, got {row_idx!r}")
-    follow = FollowSpec(row=row_idx, face=str(fo.get("face", df.face)),
-                        distance_m=_num(fo.get("distance_m", df.distance_m), "follow.distance_m"))
-    spec = WorldSpec(
-        seed=seed,
-        rows=tuple(rows),
-        canopy=canopy,
-        posts=posts,
-        soil=soil,
-        soil_regions=tuple(regions),
-        headland_m=_num(obj.get("headland_m", 6.0), "headland_m"),
-        follow=follow,
-        name=str(obj.get("name", "world")),
-    )
+    return FollowSpec(row=row_idx, face=str(fo.get("face", df.face)),
+                      distance_m=_num(fo.get("distance_m", df.distance_m), "follow.distance_m"))
+
+
+def spec_from_dict(obj: Any) -> WorldSpec:
+    """Parse and validate a world description (the JSON object of docs/world-format.md)."""
+    if not isinstance(obj, Mapping):
+        raise InvalidWorld("a world file must hold one JSON object")
+    fmt = obj.get("format", FORMAT_NAME)
+    if fmt != FORMAT_NAME:
+        raise InvalidWorld(f"format must be {FORMAT_NAME!r}, got {fmt!r}")
+    version = _get(obj, "version", "")
+    if isinstance(version, bool) or version != FORMAT_VERSION:
+        raise InvalidWorld(f"version: unsupported world format version {version!r} (expected {FORMAT_VERSION})")
+    seed = _get(obj, "seed", "")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InvalidWorld(f"seed must be a non-negative integer, got {seed!r}")
+    rows = _rows_from(obj)
+    canopy = _canopy_from(obj)
+    posts = _posts_from(obj)
+    soil, regions = _ground_from(obj)
+    follow = _follow_from(obj)
+    spec = WorldSpec(seed=seed, rows=rows, canopy=canopy, posts=posts, soil=soil, soil_regions=regions,
+                     headland_m=_num(obj.get("headland_m", 6.0), "headland_m"), follow=follow,
+                     name=str(obj.get("name", "world")))
     try:
         validate_spec(spec)
     except InvalidWorld as exc:
