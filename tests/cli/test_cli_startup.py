@@ -68,3 +68,12 @@ def test_version_is_looked_up_when_asked(capsys: pytest.CaptureFixture[str]) -> 
         build_parser([]).parse_args(["--version"])
     assert exc.value.code == 0
     assert capsys.readouterr().out == f"vinerow {vinerow.__version__}\n"
+
+
+def test_compare_help_names_the_suite_it_runs(capsys: pytest.CaptureFixture[str]) -> None:
+    from vinerow.cli import main
+    from vinerow.sim.scenarios import COMPARE_SUITE
+
+    with pytest.raises(SystemExit):
+        main(["compare", "--help"])
+    assert " ".join(COMPARE_SUITE) in " ".join(capsys.readouterr().out.split())

@@ -48,14 +48,13 @@ ROW_KEYS = (
 
 
 def register(subparsers: Any) -> None:
-    from vinerow.sim.scenarios import COMPARE_SUITE
-
     summary = "compare controllers and filters on a suite of simulated scenarios"
     p = add_command(subparsers, "compare", summary, DESCRIPTION, EPILOG)
     p.add_argument("--runs", nargs="+", default=list(DEFAULT_RUNS), metavar="CONTROLLER/FILTER",
                    help=f"controller/filter pairs (default: {' '.join(DEFAULT_RUNS)})")
-    p.add_argument("--scenarios", nargs="+", default=list(COMPARE_SUITE), metavar="NAME",
-                   help=f"scenarios (default: {' '.join(COMPARE_SUITE)})")
+    p.add_argument("--scenarios", nargs="+", default=None, metavar="NAME",
+                   help="scenarios (default: the compare suite, vinerow.sim.scenarios.COMPARE_SUITE: straight "
+                        "curved gaps noisy dropouts)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="seed (default 0)")
     p.add_argument("--speed", type=positive_float, default=None, metavar="M_PER_S",
                    help="forward speed of every controller (default: each controller's)")
@@ -71,8 +70,10 @@ def run(args: argparse.Namespace) -> int:
     from vinerow.errors import ConfigError
     from vinerow.io.report import compare_table, write_compare
     from vinerow.pipeline import CONTROLLERS, FILTERS
-    from vinerow.sim.scenarios import get_scenario, run_scenario
+    from vinerow.sim.scenarios import COMPARE_SUITE, get_scenario, run_scenario
 
+    if args.scenarios is None:
+        args.scenarios = list(COMPARE_SUITE)
     # Every name and --out are checked before the first run: a typo in the last pair costs nothing.
     pairs = []
     for text in args.runs:

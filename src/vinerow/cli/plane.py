@@ -24,16 +24,13 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from vinerow.cli._common import accept_negative_numbers, finite_float, nonnegative_int, positive_float, print_json
 from vinerow.errors import ConfigError, VinerowError
-from vinerow.io.pcd import read_pcd
-from vinerow.perception.crop import CropBox
-from vinerow.perception.degenerate import check_plane_support
-from vinerow.perception.plane import PlaneConfig, fit_plane, warm_up
+
+if TYPE_CHECKING:  # numpy, numba and the fit load when a file is fitted, not for --help
+    from vinerow.perception.plane import PlaneConfig
 
 EPILOG = """\
 examples:
@@ -79,6 +76,8 @@ def register(subparsers: Any) -> None:
 
 def config_from_args(args: argparse.Namespace) -> PlaneConfig:
     """The :class:`PlaneConfig` the arguments ask for (raises ConfigError for inconsistent ones)."""
+    from vinerow.perception.crop import CropBox
+    from vinerow.perception.plane import PlaneConfig
     if args.no_crop and (args.crop_z is not None or args.crop_y is not None):
         raise ConfigError("--no-crop cannot be combined with --crop-z or --crop-y")
     for flag, pair in (("--crop-z", args.crop_z), ("--crop-y", args.crop_y)):
@@ -95,6 +94,12 @@ def config_from_args(args: argparse.Namespace) -> PlaneConfig:
 
 def fit_file(path: str, config: PlaneConfig, seed: int) -> dict[str, Any]:
     """Read one PCD file and fit its plane; the ``--json`` object of one file."""
+    import numpy as np
+
+    from vinerow.io.pcd import read_pcd
+    from vinerow.perception.degenerate import check_plane_support
+    from vinerow.perception.plane import fit_plane, warm_up
+
     points = read_pcd(path)
     warm_up(np.float32)
     rng = np.random.default_rng(seed)
