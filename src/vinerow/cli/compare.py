@@ -67,6 +67,7 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from vinerow._runtime import compile_notice
     from vinerow.errors import ConfigError
     from vinerow.io.report import compare_table, write_compare
     from vinerow.pipeline import CONTROLLERS, FILTERS
@@ -86,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         if get_scenario(name).mission:
             raise ConfigError(f"compare runs single-row scenarios; {name!r} is a whole-block mission")
     check_out_dir(args.out)
+    compile_notice("compare")
     warn_speed_above_limit("compare", args.speed)
     rows: list[dict[str, Any]] = []
     total = len(args.scenarios) * len(pairs)
