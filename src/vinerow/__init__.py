@@ -89,7 +89,11 @@ __all__ = [
     "write_pcd",
     "write_run",
 ]
-_getattr, __dir__ = lazy_exports(__name__, _EXPORTS)
+_getattr, _dir = lazy_exports(__name__, _EXPORTS)
+
+
+def __dir__() -> list[str]:
+    return sorted({*_dir(), "__version__"})
 
 
 def __getattr__(name: str) -> Any:

@@ -12,7 +12,7 @@ The format (docs/sweep.md has a complete example)::
       controller: [thesis, tracking]
       speed_mps: 0.4            # a plain value is the same for every run
       camera.dropout: [0.01, 0.1, 0.3]
-      pipeline.tracking.k_e_per_m: {uniform: [0.5, 2.0]}   # random only: also log_uniform, integers
+      pipeline.tracking.law.k_e_per_m: {uniform: [0.5, 2.0]}   # random only: also log_uniform, integers
 
 A list is an axis (grid: each value; random: one drawn uniformly).  A tied
 axis sets several parameters together: ``controller+filter: [[thesis, thesis],
