@@ -41,8 +41,6 @@ KERNEL_COMPILE_S: dict[str, float] = {
     "io/pointcloud.py": 1.0,
 }
 SIM_KERNELS = ("perception/_kernels.py", "perception/quality.py", "sim/_raycast.py")
-PLANE_KERNELS = ("perception/_kernels.py",)  # vinerow plane
-REPLAY_KERNELS = ("perception/_kernels.py", "perception/quality.py", "io/pointcloud.py")  # vinerow replay
 
 
 def _writable_dir(path: str) -> bool:

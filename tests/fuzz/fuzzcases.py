@@ -52,7 +52,8 @@ class Outcome:
                     return "exit 0 without one valid JSON object on stdout"
             return None
         if self.rc in (1, 2, 130):
-            lines = [ln for ln in self.err.splitlines() if ln.strip()]
+            # the first run's "compiling kernels" notice is progress, not part of the error
+            lines = [ln for ln in self.err.splitlines() if ln.strip() and "compiling kernels (first run" not in ln]
             if len(lines) != 1:
                 return f"exit {self.rc} with {len(lines)} lines on stderr: {self.err[:300]!r}"
             return None

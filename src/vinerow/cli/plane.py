@@ -130,10 +130,7 @@ def _summary(path: str, res: dict[str, Any], config: PlaneConfig) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from vinerow._runtime import PLANE_KERNELS, compile_notice
-
     config = config_from_args(args)
-    compile_notice("plane", PLANE_KERNELS)
     files = [args.file, *getattr(args, "more_files", [])]
     if len(files) == 1:  # the contract: errors are raised (one line, exit 2), one object or one summary
         res = fit_file(files[0], config, args.seed)

@@ -80,12 +80,10 @@ def default_out_dir(bag: Path) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from vinerow._runtime import REPLAY_KERNELS, compile_notice
     from vinerow.io.atomic import OutputFolder
     from vinerow.io.replay import replay_bag, write_outputs
 
     config = plane_config_from_args(args)
-    compile_notice("replay", REPLAY_KERNELS)
     if not args.bag.exists():
         raise BagError(f"{args.bag}: no such bag")
     # The output folder is checked before the replay (a bad --out loses no work) and made after it.

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vinerow.checks import check_finite, check_positive
 from vinerow.errors import InvalidWorld
 from vinerow.records import FloatArray, Pose2D
 
@@ -458,9 +459,8 @@ def _known_soil(name: str) -> bool:
 
 
 def _check_range(value: tuple[float, float], name: str, positive: bool = True) -> None:
-    lo, hi = value
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise InvalidWorld(f"{name} must be finite, got {value!r}")
+    """A ``(min, max)`` interval of lengths within the world's length limit."""
+    lo, hi = (check_finite(v, name, InvalidWorld) for v in value)
     _check_limit(max(abs(lo), abs(hi)), MAX_LENGTH_M, f"{name}: a length of")
     if positive and lo < 0:
         raise InvalidWorld(f"{name} must not be negative, got {value!r}")
@@ -469,9 +469,9 @@ def _check_range(value: tuple[float, float], name: str, positive: bool = True) -
 
 
 def _check_pos(value: float, name: str, allow_zero: bool = False) -> None:
-    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-        raise InvalidWorld(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {value!r}")
-    _check_limit(value, MAX_LENGTH_M, f"{name}: a length of")
+    """A length > 0 (``>= 0`` with ``allow_zero``) within the world's length limit."""
+    _check_limit(check_positive(value, name, InvalidWorld, allow_zero=allow_zero), MAX_LENGTH_M,
+                 f"{name}: a length of")
 
 
 def validate_spec(spec: WorldSpec) -> None:
