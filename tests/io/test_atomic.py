@@ -88,3 +88,11 @@ def test_folder_failure_removes_what_it_wrote(tmp_path: Path, failure: BaseExcep
     assert [p.name for p in existing.iterdir()] == ["metrics.json"]
     assert (existing / "metrics.json").read_text() == "old"
     assert not any(p.name.startswith(STAGING_PREFIX) for p in existing.iterdir())
+
+
+def test_an_atomic_file_gets_the_mode_a_plain_write_gets(tmp_path: Path) -> None:
+    plain = tmp_path / "plain.txt"
+    plain.write_text("x")
+    with atomic_file(tmp_path / "atomic.txt") as tmp:
+        tmp.write_text("x")
+    assert (tmp_path / "atomic.txt").stat().st_mode == plain.stat().st_mode

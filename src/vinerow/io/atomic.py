@@ -19,6 +19,7 @@ middle of ``frames.csv``).  Two tools:
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import shutil
 import tempfile
@@ -27,6 +28,15 @@ from pathlib import Path
 from types import TracebackType
 
 STAGING_PREFIX = ".vinerow-partial-"
+
+
+@functools.cache
+def _umask() -> int:
+    """The process's umask (read once: os.umask can only be read by setting it)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
 PROBE_PREFIX = ".vinerow-probe-"
 
 
@@ -66,6 +76,8 @@ def atomic_file(path: str | Path) -> Iterator[Path]:
         yield tmp
         if tmp.exists() and target.exists() and not target.is_file():
             raise IsADirectoryError(21, "is not a regular file", str(target))
+        if tmp.exists():  # mkstemp makes the file 0600; the result gets the mode a plain open() would give
+            os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(OSError):
