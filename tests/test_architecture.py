@@ -12,6 +12,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "vinerow"
 LAYERS: dict[str, int] = {
     "errors": 0,
     "checks": 0,
+    "files": 0,
     "records": 0,
     "config": 0,
     "geometry": 0,
@@ -30,7 +31,7 @@ LAYERS: dict[str, int] = {
     "__init__": 0,
     "_runtime": 0,  # process set-up before numba loads (its cache folder); standard library only
 }
-ZERO_ORDER = {"_runtime": 0, "errors": 0, "checks": 1, "records": 1, "config": 1, "geometry": 2}
+ZERO_ORDER = {"_runtime": 0, "errors": 0, "checks": 1, "files": 1, "records": 1, "config": 1, "geometry": 2}
 ROS_MODULES = {"rospy", "roslib", "rosbag", "tf2_ros", "tf2_py", "genpy", "roslaunch", "rosgraph",
                "sensor_msgs", "std_msgs", "geometry_msgs", "nav_msgs", "tf"}
 

@@ -7,7 +7,6 @@ import json
 import math
 import os
 import re
-import stat
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -64,26 +63,6 @@ def out_path(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("empty path (give a folder name, e.g. --out runs/day1)")
     return Path(text)
-
-
-def read_input(path: Path, max_bytes: int, what: str) -> bytes:
-    """The bytes of a regular file of at most ``max_bytes`` (a device, a FIFO or a larger file is refused).
-
-    Raises :class:`InputError` in one line that names the limit or the problem.
-    """
-    try:
-        with path.open("rb") as fh:
-            info = os.fstat(fh.fileno())
-            if not stat.S_ISREG(info.st_mode):
-                raise InputError(f"{path}: not a regular file (a device, FIFO or folder cannot be a {what})")
-            if info.st_size > max_bytes:
-                raise InputError(f"{path}: {info.st_size} bytes, over the {what} size limit of {max_bytes} bytes")
-            data = fh.read(max_bytes + 1)
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
-    if len(data) > max_bytes:
-        raise InputError(f"{path}: over the {what} size limit of {max_bytes} bytes")
-    return data
 
 
 def nonnegative_int(text: str) -> int:

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from vinerow.cli._args import add_command
-from vinerow.cli._common import check_plot_path, existing_file, fraction, print_json, read_input
+from vinerow.cli._common import check_plot_path, existing_file, fraction, print_json
 from vinerow.errors import InputError
 from vinerow.estimation.odometry import (
     CSV_HEADER,
@@ -18,6 +18,7 @@ from vinerow.estimation.odometry import (
     OdometryResult,
     odometry_from_bytes,
 )
+from vinerow.files import read_regular_file
 
 DESCRIPTION = f"""\
 Dead-reckon the robot's pose from a wheel-encoder log (thesis Appendix B.6, corrected).
@@ -81,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     path: Path = args.file
     if args.plot is not None:
         check_plot_path(args.plot)  # before the work: a bad --plot loses nothing
-    data = read_input(path, MAX_LOG_BYTES, "encoder log")
+    data = read_regular_file(path, MAX_LOG_BYTES, "encoder log", InputError)
     _check_utf8(data, path)
     result = odometry_from_bytes(data, min_used_fraction=args.min_used)
     if result.skipped:

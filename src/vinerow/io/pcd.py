@@ -19,9 +19,7 @@ from __future__ import annotations
 
 import io
 import math
-import os
 import re
-import stat
 import struct
 from pathlib import Path
 from typing import Any, cast
@@ -31,6 +29,7 @@ from numpy.typing import NDArray
 from pypcd4.pypcd4 import Encoding, MetaData, PointCloud, _parse_pc_data
 
 from vinerow.errors import InvalidCloud, PcdFormatError
+from vinerow.files import read_regular_file
 
 Float32Array = NDArray[np.float32]
 
@@ -273,16 +272,7 @@ def read_pcd(path: str | Path) -> Float32Array:
     x/y/z fields.
     """
     p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            info = os.fstat(fh.fileno())
-            if not stat.S_ISREG(info.st_mode):
-                raise PcdFormatError(f"{p}: cannot read (not a regular file: a device, FIFO or folder)")
-            _check_limit(info.st_size, MAX_PCD_FILE_BYTES, "PCD file size in bytes", str(p))
-            data = fh.read(MAX_PCD_FILE_BYTES + 1)
-    except OSError as exc:
-        raise PcdFormatError(f"{p}: cannot read ({exc.strerror or exc})") from None
-    _check_limit(len(data), MAX_PCD_FILE_BYTES, "PCD file size in bytes", str(p))
+    data = read_regular_file(p, MAX_PCD_FILE_BYTES, "PCD file", PcdFormatError)
     return parse_pcd(data, str(p))
 
 

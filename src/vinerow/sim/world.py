@@ -21,8 +21,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import os
-import stat
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +31,7 @@ from numpy.typing import NDArray
 
 from vinerow.checks import check_finite, check_positive
 from vinerow.errors import InvalidWorld
+from vinerow.files import read_regular_file
 from vinerow.records import FloatArray, Pose2D
 
 FORMAT_NAME = "vinerow-world"
@@ -780,14 +779,7 @@ def world_to_json(world: World) -> dict[str, Any]:
 def load_world(path: str | Path) -> World:
     """Read, validate and build a world file (JSON)."""
     p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
-                raise InvalidWorld(f"cannot read world file {p}: not a regular file")
-            data = fh.read(MAX_WORLD_FILE_BYTES + 1)
-    except OSError as exc:
-        raise InvalidWorld(f"cannot read world file {p}: {exc.strerror}") from None
-    _check_limit(len(data), MAX_WORLD_FILE_BYTES, f"{p}: the file size in bytes")
+    data = read_regular_file(p, MAX_WORLD_FILE_BYTES, "world file", InvalidWorld)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
