@@ -213,6 +213,26 @@ FILTERS.register(FilterName.CV, _cv_filter)
 FILTERS.register(FilterName.NONE, _no_filter)
 
 
+# FrameResult.error -> a short stable key, for counting the frames without a usable wall by reason
+# (the ROS plane node's diagnostics); the prefixes are those of the messages RowPipeline writes
+ERROR_KINDS: tuple[tuple[str, str], ...] = (
+    ("InvalidCloud:", "invalid_cloud"),
+    ("PlaneNotFound:", "no_plane"),
+    ("plane has ", "few_inliers"),
+    ("bad plane:", "bad_plane"),
+    ("plane normal ", "tilted"),
+    ("partial plane:", "partial"),
+    ("no wall measurement", "no_wall"),
+)
+
+
+def error_kind(error: str) -> str:
+    """The kind of a :attr:`FrameResult.error` (a key of :data:`ERROR_KINDS`, "other", or "" for no error)."""
+    if not error:
+        return ""
+    return next((kind for prefix, kind in ERROR_KINDS if error.startswith(prefix)), "other")
+
+
 @dataclass(frozen=True)
 class FrameResult:
     """Everything one frame produced; ``error`` says why it gave no usable measurement ("" if it did)."""

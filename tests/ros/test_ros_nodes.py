@@ -124,7 +124,8 @@ def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: st
         time.sleep(max(0.0, t0 + n_sent * period - time.monotonic()))
     time.sleep(1.5)  # let the 1 Hz stats catch up
     assert alive(proc), "plane node died"
-    got = walls.take()
+    got = [w for w in walls.take() if len(w.normal_vector)]  # the bad clouds gave no-wall messages
+    assert len(walls.take()) - len(got) >= 3
     assert len(got) >= 0.7 * n_sent, f"{len(got)} walls for {n_sent} clouds"
     s = math.hypot(SLOPE, 1.0)
     for w in got[-20:]:
@@ -133,8 +134,8 @@ def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: st
         assert w.distance == pytest.approx(D0 / s, abs=2e-3)
     summary = json.loads(stats.take()[-1].data)
     print("plane node stats:", summary)
-    assert summary["errors"] == 3
-    assert "InvalidCloud" in summary["last_error"]
+    assert summary["rejected"]["invalid_cloud"] == 3, summary
+    assert "InvalidCloud" in summary["last_error"] or summary["errors"] > 3, summary
     assert summary["frames"] == len(got)
     # real time without a growing backlog: the latency does not climb over the 4 s (absolute times depend on the
     # machine's load and are not asserted here; docs/ros.md gives them, printed by this test with -s)

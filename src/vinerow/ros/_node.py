@@ -1,13 +1,16 @@
-"""Shared plumbing of the vinerow ROS 1 nodes: importing rospy, parameters, throttled logging."""
+"""Shared plumbing of the vinerow ROS 1 nodes: importing rospy, parameters, throttled logging, diagnostics."""
 
 from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
-from vinerow.errors import ConfigError, RosUnavailable
+from vinerow.checks import check_choice, check_finite, check_integer, check_positive
+from vinerow.config import CameraMount
+from vinerow.errors import ConfigError, InputError, RosUnavailable, VinerowError
 
 
 def import_rospy() -> Any:
@@ -18,7 +21,8 @@ def import_rospy() -> Any:
         raise RosUnavailable(
             f"rospy is not importable ({exc}). On Debian 12: sudo apt-get install ros-core python3-rospy "
             "python3-std-msgs python3-sensor-msgs python3-geometry-msgs python3-nav-msgs python3-tf2-ros "
-            "python3-rosbag (or scripts/install.sh --ros), and create the venv with --system-site-packages"
+            "python3-rosbag python3-diagnostic-msgs python3-visualization-msgs (or scripts/install.sh --ros), "
+            "and create the venv with --system-site-packages"
         ) from None
     return rospy
 
@@ -41,6 +45,74 @@ def param(rospy: Any, name: str, default: Any) -> Any:
     ):
         raise ConfigError(f"parameter ~{name} must be a {type(default).__name__}, got {value!r}")
     return value
+
+
+Check = Callable[[Any, str], Any]
+
+
+@dataclass(frozen=True)
+class Param:
+    """One private parameter ``~name`` of a node: its default (the thesis value) and its check.
+
+    ``check(value, "~name")`` returns the value to use (converted) or raises
+    :class:`~vinerow.errors.ConfigError` naming the parameter (a ``vinerow.checks`` function).
+    """
+
+    name: str
+    default: Any
+    check: Check
+    doc: str = ""
+
+
+def as_bool(value: Any, name: str) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{name} must be true or false, got {value!r}")
+    return value
+
+
+def as_str(value: Any, name: str) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(f"{name} must be a string, got {value!r}")
+    return value
+
+
+def as_positive(value: Any, name: str) -> float:
+    return check_positive(value, name)
+
+
+def as_seed(value: Any, name: str) -> int:
+    return check_integer(value, name, minimum=0)
+
+
+def as_choice(choices: Sequence[str]) -> Check:
+    def check(value: Any, name: str) -> str:
+        return check_choice(as_str(value, name), name, tuple(choices))
+
+    return check
+
+
+def as_interval(value: Any, name: str) -> tuple[float, float]:
+    """Two finite numbers ``[low, high]`` with ``low < high``."""
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise ConfigError(f"{name} must be a list of two numbers [low, high], got {value!r}")
+    low, high = (check_finite(v, f"{name}[{i}]") for i, v in enumerate(value))
+    if not low < high:
+        raise ConfigError(f"{name} must be [low, high] with low < high, got {value!r}")
+    return low, high
+
+
+def read_params(rospy: Any, params: Sequence[Param]) -> dict[str, Any]:
+    """Every ``~name`` of ``params``, checked; the values in use are written back (``rosparam get`` shows them).
+
+    Raises :class:`ConfigError` for the first bad value (the node then refuses to start, :func:`spin`).
+    """
+    values: dict[str, Any] = {}
+    for p in params:
+        raw = rospy.get_param("~" + p.name, p.default)
+        values[p.name] = p.check(raw, "~" + p.name)
+    for name, value in values.items():
+        rospy.set_param("~" + name, list(value) if isinstance(value, tuple) else value)
+    return values
 
 
 class Throttle:
@@ -76,9 +148,77 @@ class RosNode:
         self.warn = Throttle(rospy.logwarn)
 
 
-def spin(name: str, node: Callable[[Any], RosNode], argv: Sequence[str] | None) -> int:
-    """Start ROS node ``name`` (remappings from ``argv``), build ``node(rospy)`` and spin until shutdown."""
+def diagnostics_publisher(rospy: Any) -> Any:
+    """The ``/diagnostics`` publisher (diagnostic_msgs/DiagnosticArray), or RosUnavailable naming the package."""
+    try:
+        from diagnostic_msgs.msg import DiagnosticArray  # type: ignore[import-untyped]
+    except ImportError as exc:
+        raise RosUnavailable(f"diagnostic_msgs is not importable ({exc}); apt-get install python3-diagnostic-msgs") \
+            from None
+    from vinerow.ros.topics import DIAGNOSTICS
+
+    return rospy.Publisher(DIAGNOSTICS, DiagnosticArray, queue_size=10)
+
+
+EXIT_BAD_PARAMETER = 2  # as the command line's exit status for bad input (vinerow.cli.EXIT_BAD_INPUT)
+
+
+def spin(name: str, node: Callable[[Any], Any], argv: Sequence[str] | None) -> int:
+    """Start ROS node ``name`` (remappings from ``argv``), build ``node(rospy)`` and spin until shutdown.
+
+    A node that cannot start (a bad parameter, a missing message package) logs one fatal line and
+    returns :data:`EXIT_BAD_PARAMETER` without spinning.
+    """
     rospy = init_node(name, argv)
-    node(rospy)
+    try:
+        node(rospy)
+    except VinerowError as exc:
+        rospy.logfatal(f"{rospy.get_name()} not started: {exc}")
+        rospy.signal_shutdown("bad parameter")
+        return EXIT_BAD_PARAMETER
     rospy.spin()
     return 0
+
+
+def summary_values(summary: Mapping[str, Any]) -> dict[str, str]:
+    """Diagnostic key-values of a stats summary: numbers with 3 decimals, dicts as JSON."""
+    out: dict[str, str] = {}
+    for k, v in summary.items():
+        if isinstance(v, float):
+            out[k] = f"{v:.3f}"
+        elif isinstance(v, dict):
+            out[k] = json.dumps(v, sort_keys=True)
+        else:
+            out[k] = str(v)
+    return out
+
+
+class MountLookup:
+    """Camera frame -> :class:`~vinerow.config.CameraMount` (``base_frame`` <- camera) from tf2.
+
+    Cached per frame id: the mount is static (robot_state_publisher sends it on ``/tf_static``).
+    A frame not (yet) in tf raises :class:`~vinerow.errors.InputError`.
+    """
+
+    def __init__(self, rospy: Any, base_frame: str, timeout_s: float = 0.05) -> None:
+        import tf2_ros
+
+        self.rospy, self.base_frame, self.timeout_s = rospy, base_frame, timeout_s
+        self.buffer = tf2_ros.Buffer()
+        self.listener = tf2_ros.TransformListener(self.buffer)
+        self._cache: dict[str, CameraMount] = {}
+
+    def __call__(self, frame_id: str) -> CameraMount:
+        import tf2_ros
+
+        if frame_id not in self._cache:
+            try:
+                msg = self.buffer.lookup_transform(self.base_frame, frame_id, self.rospy.Time(0),
+                                                   self.rospy.Duration(self.timeout_s))
+            except tf2_ros.TransformException as exc:
+                raise InputError(f"no transform {frame_id} -> {self.base_frame} in tf yet ({exc})") from None
+            tr, r = msg.transform.translation, msg.transform.rotation
+            self._cache[frame_id] = CameraMount(translation_m=(float(tr.x), float(tr.y), float(tr.z)),
+                                                quaternion_xyzw=(float(r.x), float(r.y), float(r.z), float(r.w)),
+                                                camera_frame=frame_id, base_frame=self.base_frame)
+        return self._cache[frame_id]

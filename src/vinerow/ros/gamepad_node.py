@@ -10,9 +10,10 @@ joy node's dead man does not fire while a stick is held still; ROS
 the node says so (throttled), publishes nothing (the dead man then stops the
 robot) and tries to reopen it every second.
 
-Parameters: ``~device`` (e.g. ``/dev/input/event5``; default: the first
-gamepad found), ``~layout`` ("bluetooth" default, or "xpad" for the USB
-driver's axis names), ``~rate``, ``~autorepeat_rate``, ``~frame_id``.
+Parameters (:data:`GAMEPAD_PARAMS`, checked at start): ``~device`` (e.g.
+``/dev/input/event5``; default: the first gamepad found), ``~layout``
+("bluetooth" default, or "xpad" for the USB driver's axis names), ``~rate``,
+``~autorepeat_rate``, ``~frame_id``.
 """
 
 from __future__ import annotations
@@ -20,14 +21,21 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from vinerow.errors import ConfigError, VinerowError
+from vinerow.errors import VinerowError
 from vinerow.io.gamepad import XPAD_USB_LAYOUT, EvdevLayout, open_gamepad
-from vinerow.ros._node import Throttle, init_node, param
+from vinerow.ros._node import Param, Throttle, as_choice, as_positive, as_str, read_params, spin
 from vinerow.ros.messages import joy_msg
 from vinerow.ros.topics import JOY as TOPIC_JOY
 from vinerow.vehicle.teleop import Gamepad
 
 LAYOUTS = {"bluetooth": EvdevLayout(), "xpad": XPAD_USB_LAYOUT}
+GAMEPAD_PARAMS = (
+    Param("device", "", as_str, "evdev device path; empty: the first gamepad found"),
+    Param("layout", "bluetooth", as_choice(tuple(LAYOUTS)), "axis and button layout"),
+    Param("rate", 50.0, as_positive, "Hz the pad is polled at"),
+    Param("autorepeat_rate", 20.0, as_positive, "Hz the state is repeated at while it does not change"),
+    Param("frame_id", "", as_str, "frame id of the Joy messages"),
+)
 
 
 class GamepadNode:
@@ -35,14 +43,12 @@ class GamepadNode:
         from sensor_msgs.msg import Joy
 
         self.rospy = rospy
-        self.device = param(rospy, "device", "") or None
-        layout = param(rospy, "layout", "bluetooth")
-        if layout not in LAYOUTS:
-            raise ConfigError(f"~layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
-        self.layout = LAYOUTS[layout]
-        self.frame_id = param(rospy, "frame_id", "")
-        rate = param(rospy, "rate", 50.0)
-        self.repeat_s = 1.0 / param(rospy, "autorepeat_rate", 20.0)
+        p = read_params(rospy, GAMEPAD_PARAMS)
+        self.device = p["device"] or None
+        self.layout = LAYOUTS[p["layout"]]
+        self.frame_id = p["frame_id"]
+        rate = p["rate"]
+        self.repeat_s = 1.0 / p["autorepeat_rate"]
         self.warn = Throttle(rospy.logerr, period_s=5.0)
         self.pad = pad
         self.last: tuple[tuple[float, ...], tuple[int, ...]] | None = None
@@ -84,7 +90,4 @@ class GamepadNode:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    rospy = init_node("gamepad", argv)
-    GamepadNode(rospy)
-    rospy.spin()
-    return 0
+    return spin("gamepad", GamepadNode, argv)

@@ -141,6 +141,28 @@ def plane_from_wall_msg(msg: Any) -> Plane:
     return Plane(normal=towards, offset_m=d, inliers=0, points=0, rms_m=0.0)
 
 
+def no_wall_msg(stamp: Any, frame_id: str) -> Any:
+    """The wall message of a frame that gave no usable wall: no ``normal_vector`` values, ``distance`` NaN.
+
+    The plane node publishes one for every cloud whose plane the pipeline rejected (or that had none), so
+    the motion node steps its filter and controller on every camera frame, as ``RowPipeline`` does.
+    """
+    msg = wall_class()()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.distance = math.nan
+    msg.normal_vector = []
+    return msg
+
+
+def is_no_wall(msg: Any) -> bool:
+    """True for :func:`no_wall_msg`'s messages (an empty ``normal_vector``)."""
+    try:
+        return len(msg.normal_vector) == 0
+    except TypeError:
+        return False
+
+
 def polygon_points(wall: WallMeasurement, half_size_m: float = 1.0) -> list[tuple[float, float, float]]:
     """The thesis RViz marker (B.4 lines 86-96): four points around the wall point, along and across the wall."""
     p = np.asarray(wall.point_base, dtype=np.float64)
@@ -152,6 +174,85 @@ def polygon_points(wall: WallMeasurement, half_size_m: float = 1.0) -> list[tupl
     v = v / max(float(np.linalg.norm(v)), 1e-12)
     u, v = u * half_size_m, v * half_size_m
     return [tuple(map(float, q)) for q in (p - u, p - v, p + u, p + v)]  # type: ignore[misc]
+
+
+def desired_line_points(wall: WallMeasurement, distance_m: float,
+                        half_length_m: float = 1.0) -> list[tuple[float, float, float]]:
+    """Two points (base_link, z = 0) of the line ``distance_m`` from the wall, parallel to it: where the
+    controller wants base_link to be (the wall's horizontal normal points away from the robot)."""
+    n = np.asarray(wall.normal_base, dtype=np.float64)
+    p = np.asarray(wall.point_base, dtype=np.float64)
+    h = np.array([n[0], n[1], 0.0])
+    nh = float(np.linalg.norm(h))
+    h = h / nh if nh > 1e-9 else np.array([0.0, -1.0, 0.0])
+    along = np.array([-h[1], h[0], 0.0])
+    centre = np.array([p[0], p[1], 0.0]) - h * float(distance_m)
+    centre = centre - along * float(np.dot(centre, along))  # abreast of base_link
+    return [tuple(map(float, q)) for q in (centre - along * half_length_m, centre + along * half_length_m)]  # type: ignore[misc]
+
+
+def _marker(stamp: Any, frame_id: str, ns: str, kind: int, rgba: tuple[float, float, float, float],
+            points: list[tuple[float, float, float]], width_m: float, lifetime_s: float) -> Any:
+    import genpy
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker  # type: ignore[import-untyped]
+
+    m = Marker()
+    m.header.stamp, m.header.frame_id = stamp, frame_id
+    m.ns, m.id, m.type, m.action = ns, 0, kind, Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale.x = width_m if kind == Marker.LINE_STRIP else 1.0
+    m.scale.y = m.scale.z = 1.0 if kind != Marker.LINE_STRIP else 0.0
+    m.color.r, m.color.g, m.color.b, m.color.a = rgba
+    m.points = [Point(*q) for q in points]
+    m.lifetime = genpy.Duration.from_sec(lifetime_s)
+    return m
+
+
+PLANE_NS = "vinerow_wall_plane"
+LINE_NS = "vinerow_desired_line"
+
+
+def wall_markers(wall: WallMeasurement | None, desired_distance_m: float, stamp: Any, frame_id: str,
+                 half_size_m: float = 1.0, lifetime_s: float = 1.0) -> Any:
+    """visualization_msgs/MarkerArray: the wall plane (a square, two triangles) and the desired line.
+
+    Without a wall both markers are deleted (``DELETE``), so RViz and Foxglove show no stale plane.
+    """
+    from visualization_msgs.msg import Marker, MarkerArray  # type: ignore[import-untyped]
+
+    out = MarkerArray()
+    if wall is None:
+        for ns in (PLANE_NS, LINE_NS):
+            m = Marker()
+            m.header.stamp, m.header.frame_id = stamp, frame_id
+            m.ns, m.id, m.action = ns, 0, Marker.DELETE
+            out.markers.append(m)
+        return out
+    a, b, c, d = polygon_points(wall, half_size_m)
+    out.markers.append(_marker(stamp, frame_id, PLANE_NS, Marker.TRIANGLE_LIST, (0.1, 0.8, 0.2, 0.5),
+                               [a, b, c, a, c, d], 0.0, lifetime_s))
+    out.markers.append(_marker(stamp, frame_id, LINE_NS, Marker.LINE_STRIP, (0.2, 0.4, 1.0, 1.0),
+                               desired_line_points(wall, desired_distance_m, half_size_m), 0.02, lifetime_s))
+    return out
+
+
+# --- diagnostics ------------------------------------------------------------------------
+
+DIAG_OK, DIAG_WARN, DIAG_ERROR, DIAG_STALE = 0, 1, 2, 3  # diagnostic_msgs/DiagnosticStatus levels
+
+
+def diagnostic_array(stamp: Any, name: str, level: int, message: str, values: dict[str, str],
+                     hardware_id: str = "vinerow") -> Any:
+    """diagnostic_msgs/DiagnosticArray with one status ``name`` (the node) and its key-values."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # type: ignore[import-untyped]
+
+    st = DiagnosticStatus(level=int(level), name=name, message=message, hardware_id=hardware_id,
+                          values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])
+    arr = DiagnosticArray()
+    arr.header.stamp = stamp
+    arr.status = [st]
+    return arr
 
 
 # --- velocity ---------------------------------------------------------------------

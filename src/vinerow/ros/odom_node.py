@@ -11,7 +11,7 @@ encoder string (or an unknown state) is logged and dropped.
 
 Stamps: dt comes from the encoder stamps (the robot's clock); the published
 header stamp is ROS time at reception (as B.6 line 132), unless
-``~use_encoder_stamp`` is true.
+``~use_encoder_stamp`` is true.  Parameters: :data:`ODOM_PARAMS` (checked at start).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from vinerow.config import BASE_FRAME, ODOM_FRAME
 from vinerow.errors import VinerowError
 from vinerow.estimation.odometry import EncoderReading, WheelOdometry
 from vinerow.records import SteeringMode
-from vinerow.ros._node import RosNode, param, spin
+from vinerow.ros._node import Param, RosNode, as_bool, as_str, read_params, spin
 from vinerow.ros.messages import (
     command_from_twist,
     odometry_msg,
@@ -37,6 +37,13 @@ from vinerow.ros.topics import ODOM as TOPIC_ODOM
 from vinerow.ros.topics import ROBOT_CMD_VEL as TOPIC_CMD
 from vinerow.ros.topics import STATE as TOPIC_STATE
 
+ODOM_PARAMS = (
+    Param("odom_frame", ODOM_FRAME, as_str, "the odometry frame (REP 105)"),
+    Param("base_frame", BASE_FRAME, as_str, "the robot frame"),
+    Param("use_encoder_stamp", False, as_bool, "stamp with the encoder's clock instead of ROS time"),
+    Param("publish_tf", True, as_bool, "broadcast the tf odom -> base_link"),
+)
+
 
 class OdomNode(RosNode):
     def __init__(self, rospy: Any) -> None:
@@ -46,10 +53,9 @@ class OdomNode(RosNode):
         from std_msgs.msg import String
 
         super().__init__(rospy)
-        self.odom_frame = param(rospy, "odom_frame", ODOM_FRAME)
-        self.base_frame = param(rospy, "base_frame", BASE_FRAME)
-        self.use_encoder_stamp = param(rospy, "use_encoder_stamp", False)
-        self.publish_tf = param(rospy, "publish_tf", True)
+        p = read_params(rospy, ODOM_PARAMS)
+        self.odom_frame, self.base_frame = p["odom_frame"], p["base_frame"]
+        self.use_encoder_stamp, self.publish_tf = p["use_encoder_stamp"], p["publish_tf"]
         self.odometry = WheelOdometry()
         self.mode = SteeringMode.TWO_WD  # B.6 line 13: state = "2wd"
         self.steer = 0.0  # B.6: W

@@ -18,6 +18,8 @@ class FrameStats:
     stamp, which grows without bound when a node falls behind its input (a
     backlog); ``seq`` gaps count the frames the queue dropped in favour of
     newer ones (the thesis node's queue size 1: always the newest frame).
+    ``frames`` counts the frames that gave a result, ``errors`` those that did
+    not, and ``rejected`` the latter by kind (``pipeline.error_kind``).
     """
 
     window: int = 600
@@ -25,21 +27,36 @@ class FrameStats:
     errors: int = 0
     dropped: int = 0
     last_error: str = ""
+    rejected: dict[str, int] = field(default_factory=dict)
     _process: deque[float] = field(default_factory=deque)
     _latency: deque[float] = field(default_factory=deque)
     _last_seq: int | None = None
 
-    def add(self, process_s: float, latency_s: float, seq: int | None = None) -> None:
-        self.frames += 1
+    def add(self, process_s: float, latency_s: float, seq: int | None = None, reject: str = "",
+            text: str = "") -> None:
+        """A frame handled in ``process_s`` and published ``latency_s`` after its stamp.
+
+        ``reject``: the kind of error the frame gave (a key of ``rejected``; "" if it gave a result),
+        ``text`` its message.
+        """
+        if reject:
+            self.errors += 1
+            self.last_error = text or reject
+            self.rejected[reject] = self.rejected.get(reject, 0) + 1
+        else:
+            self.frames += 1
         for q, v in ((self._process, process_s), (self._latency, latency_s)):
             q.append(float(v))
             if len(q) > self.window:
                 q.popleft()
         self._count_seq(seq)
 
-    def error(self, text: str, seq: int | None = None) -> None:
+    def error(self, text: str, seq: int | None = None, kind: str = "") -> None:
+        """A frame that gave nothing to publish (no timing), counted under ``kind`` if given."""
         self.errors += 1
         self.last_error = text
+        if kind:
+            self.rejected[kind] = self.rejected.get(kind, 0) + 1
         self._count_seq(seq)
 
     def _count_seq(self, seq: int | None) -> None:
@@ -65,4 +82,5 @@ class FrameStats:
             # mean latency of the newer half minus the older half of the window: ~0 unless a backlog builds up
             "latency_ms_trend": float(lat[half:].mean() - lat[:half].mean()) if half else 0.0,
             "last_error": self.last_error,
+            "rejected": dict(sorted(self.rejected.items())),
         }

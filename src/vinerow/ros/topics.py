@@ -22,3 +22,5 @@ ENCODERS = "/robo_explorer/enc"  # B.6 line 178
 ODOM = "/robo_explorer/odom"  # B.6 line 175
 SCAN = "/m2wr/laser/scan"  # B.1: the simulated 2D laser
 GROUND_TRUTH = "/sim/ground_truth"  # the simulator's true pose (map frame), never used by the robot's nodes
+DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray of every vinerow node (ROS's standard topic)
+MARKERS = "wallinfo/base_frame/markers"  # visualization_msgs/MarkerArray: the wall plane and the desired line
