@@ -63,7 +63,9 @@ def test_node_parameter_lists_build_valid_configs() -> None:
 
     defaults = read_params(FakeParams({}), plane_node.PLANE_PARAMS)
     config = plane_node.pipeline_config_from_params(defaults)
-    assert config.plane.threshold_m == 0.01 and config.min_inliers == 200 and config.min_coverage == 0.75
+    assert config.plane.threshold_m == 0.01
+    assert config.min_inliers == 200
+    assert config.min_coverage == 0.75
     assert plane_node.pipeline_config_from_params({**defaults, "min_coverage": 0.0}).min_coverage is None
     motion = motion_node.pipeline_config_from_params(read_params(FakeParams({}), motion_node.MOTION_PARAMS))
     assert (motion.filter, motion.controller) == ("thesis", "thesis")
@@ -119,7 +121,8 @@ def test_parameters_are_on_the_server_and_bad_ones_stop_the_node(ros_node: Any, 
         (text,) = [t for n, t in logs.items() if n.startswith(node) and f"/{name} not started" in t]
         lines = [ln for ln in text.splitlines() if ln.strip()]
         assert len(lines) == 1, text  # one log line, no traceback
-        assert "[FATAL]" in lines[0] and param in lines[0], lines[0]
+        assert "[FATAL]" in lines[0], lines[0]
+        assert param in lines[0], lines[0]
     assert any("~crop_z must be [low, high] with low < high" in t for t in logs.values())
     wait_until(lambda: "/plane_params" in subscribers(roscore, "/LatCam/depth/color/points"), 60, "plane node")
     wait_until(lambda: "/motion_params" in subscribers(roscore, "/wallinfo/LatCam_frame"), 60, "motion node")
@@ -137,4 +140,5 @@ def test_parameters_are_on_the_server_and_bad_ones_stop_the_node(ros_node: Any, 
             assert master.hasParam(f"/{node}/{p.name}"), (node, p.name)
     assert {p.name for p in ODOM_PARAMS} == {"odom_frame", "base_frame", "use_encoder_stamp", "publish_tf"}
     assert {p.name for p in GAMEPAD_PARAMS} == {"device", "layout", "rate", "autorepeat_rate", "frame_id"}
-    assert good.poll() is None and motion.poll() is None
+    assert good.poll() is None
+    assert motion.poll() is None
