@@ -208,8 +208,7 @@ class MotionNode(RosNode):
             result = self.pipeline.process_wall(wall, stamp_s, pose=self.pose)
             now_s = self.rospy.get_time()
             self.last_frame_s, self.last_receive_s, self.stamp_offset_s = stamp_s, now_s, stamp_s - now_s
-            self.publish(result, msg.header.stamp)
-            latency_s = self.rospy.get_time() - stamp_s
+            latency_s = self.publish(result, msg.header.stamp, stamp_s)
             self.stats.add(time.perf_counter() - t0, latency_s, int(msg.header.seq),
                            reject=error_kind(result.error), text=result.error)
 
@@ -232,13 +231,16 @@ class MotionNode(RosNode):
                 return
             self.last_tick_s = stamp_s
             self.counts["ticks"] += 1
-            self.publish(result, self.rospy.Time.now())
+            self.publish(result, self.rospy.Time.now())  # a tick: no camera frame, no latency
 
-    def publish(self, result: FrameResult, stamp: Any) -> None:
+    def publish(self, result: FrameResult, stamp: Any, frame_s: float | None = None) -> float:
+        """Command, wall, markers and decision of ``result``; the latency (s) of the command after ``frame_s``
+        (NaN for a tick, which has no camera frame)."""
         from geometry_msgs.msg import Point, Point32
 
         self.last = result
         self.cmd_pub.publish(twist_from_command(result.command))
+        latency_s = math.nan if frame_s is None else self.rospy.get_time() - frame_s
         wall = result.wall
         if wall is not None:
             pt = self.PointStamped()
@@ -251,7 +253,8 @@ class MotionNode(RosNode):
             self.poly_pub.publish(poly)
         if self.marker_pub.get_num_connections() > 0:
             self.marker_pub.publish(wall_markers(wall, self.desired_m, stamp, self.base_frame))
-        self.decision_pub.publish(self.String(data=json.dumps(decision_record(result))))
+        self.decision_pub.publish(self.String(data=json.dumps(decision_record(result, latency_s))))
+        return latency_s
 
     def on_diagnostics(self, _event: Any) -> None:
         with self.lock:
@@ -273,11 +276,12 @@ class MotionNode(RosNode):
                                                text, values))
 
 
-def decision_record(result: FrameResult) -> dict[str, Any]:
-    """The ``~decision`` JSON of one frame's result."""
+def decision_record(result: FrameResult, latency_s: float = math.nan) -> dict[str, Any]:
+    """The ``~decision`` JSON of one frame's result (``latency_ms``: command published after the frame's stamp)."""
     wall, est = result.wall, result.estimate
     return {
         "stamp": result.stamp_s,
+        "latency_ms": 1e3 * latency_s if math.isfinite(latency_s) else None,
         "decision": str(result.decision.value),
         "reason": result.reason,
         "error": result.error,

@@ -1,8 +1,11 @@
 """Plane-detection node (thesis Appendix B.3, ``distance_node``): the perception and screening of ``RowPipeline``.
 
 Subscribes ``/LatCam/depth/color/points`` (sensor_msgs/PointCloud2, queue
-size 1 and a 64 MB socket buffer, so it always works on the newest frame) and
-runs every cloud through :meth:`vinerow.pipeline.RowPipeline.fit`: the crop,
+size 1 and a 64 MB socket buffer) and always works on the newest frame: the
+subscriber callback only keeps the newest cloud, and a worker thread takes it
+(the socket is drained while a frame is being fitted, so no frames wait in
+the kernel's buffers; the fit's numba kernels release the GIL).  Each cloud the worker takes goes
+through :meth:`vinerow.pipeline.RowPipeline.fit`: the crop,
 the RANSAC plane and the pipeline's screening (too few inliers, a plane tilted
 more than ``~max_wall_tilt_deg`` from vertical, inliers covering less than
 ``~min_coverage`` of the view, and any check the pipeline adds), with the
@@ -27,7 +30,10 @@ Parameters: :data:`PLANE_PARAMS` (private, checked at start; docs/ros.md).
 
 from __future__ import annotations
 
+import contextlib
 import json
+import socket
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import replace
@@ -113,6 +119,22 @@ def pipeline_config_from_params(p: dict[str, Any]) -> PipelineConfig:
                    max_wall_tilt_deg=p["max_wall_tilt_deg"], min_coverage=p["min_coverage"] or None)
 
 
+def limit_receive_buffers(sub: Any, frame_bytes: int, done: set[int]) -> None:
+    """Cap the kernel receive buffer of each connection of ``sub`` near one frame.
+
+    Linux grows a TCP receive buffer up to ``net.ipv4.tcp_rmem`` (32 MB here: 8 clouds of 640x480); a
+    node slower than its camera would then read frames that waited there, however short rospy's queue.
+    With the buffer near one frame the sender's queue of one drops the old frames instead.
+    """
+    for conn in list(getattr(sub.impl, "connections", ())):
+        sock = getattr(conn, "socket", None)
+        if sock is None or id(conn) in done:
+            continue
+        with contextlib.suppress(OSError):  # not a TCP socket (another transport): leave it
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, max(frame_bytes, 1 << 16))
+        done.add(id(conn))
+
+
 class PlaneNode(RosNode):
     def __init__(self, rospy: Any) -> None:
         from sensor_msgs.msg import PointCloud2
@@ -135,7 +157,13 @@ class PlaneNode(RosNode):
         self.pc_pub = rospy.Publisher(TOPIC_CROPPED, PointCloud2, queue_size=1)
         self.stats_pub = rospy.Publisher("~stats", String, queue_size=1, latch=True)
         self.diag_pub = diagnostics_publisher(rospy)
-        self.sub = rospy.Subscriber(TOPIC_CLOUD, PointCloud2, self.on_cloud, queue_size=1, buff_size=1 << 26,
+        self._newest: Any = None  # the newest cloud not yet taken by the worker
+        self._ready = threading.Condition()
+        self._limited: set[int] = set()  # connections whose kernel receive buffer is capped
+        self.worker = threading.Thread(target=self.work, name="plane_fit", daemon=True)
+        self.worker.start()
+        rospy.on_shutdown(self.wake)
+        self.sub = rospy.Subscriber(TOPIC_CLOUD, PointCloud2, self.on_message, queue_size=1, buff_size=1 << 26,
                                     tcp_nodelay=True)
         self.timer = rospy.Timer(rospy.Duration(p["diagnostics_period"]), self.on_timer)
 
@@ -146,7 +174,27 @@ class PlaneNode(RosNode):
             self.pipelines[frame_id] = RowPipeline(replace(self.config, mount=mount), self.rng)
         return self.pipelines[frame_id]
 
+    def on_message(self, msg: Any) -> None:
+        """Keep the newest cloud (an older one not yet taken is dropped: it shows as a seq gap)."""
+        limit_receive_buffers(self.sub, len(msg.data), self._limited)
+        with self._ready:
+            self._newest = msg
+            self._ready.notify()
+
+    def wake(self) -> None:
+        with self._ready:
+            self._ready.notify_all()
+
+    def work(self) -> None:
+        while not self.rospy.is_shutdown():
+            with self._ready:
+                self._ready.wait_for(lambda: self._newest is not None or self.rospy.is_shutdown(), timeout=1.0)
+                msg, self._newest = self._newest, None
+            if msg is not None and not self.rospy.is_shutdown():
+                self.on_cloud(msg)
+
     def on_cloud(self, msg: Any) -> None:
+        """One cloud through the pipeline's perception and screening; its wall or no-wall message published."""
         t0 = time.perf_counter()
         seq = int(msg.header.seq)
         frame_id = (msg.header.frame_id or self.frame_id).lstrip("/")
