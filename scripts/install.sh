@@ -47,6 +47,8 @@ if [ "$want_ros" = 1 ]; then
     apt_install ros-core python3-rospy python3-std-msgs python3-sensor-msgs python3-geometry-msgs \
       python3-nav-msgs python3-tf2-ros python3-rosbag python3-rostopic python3-venv ros-robot-state-publisher \
       || say "ROS packages not installed: the ROS node tests will be skipped"
+    apt_install python3-diagnostic-msgs python3-visualization-msgs \
+      || say "diagnostic_msgs/visualization_msgs not installed: the plane and motion nodes will not start"
   else
     say "not Debian's python3: skipping ROS packages (ROS node tests will be skipped)"
   fi

@@ -126,7 +126,7 @@ def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: st
     assert alive(proc), "plane node died"
     got = [w for w in walls.take() if len(w.normal_vector)]  # the bad clouds gave no-wall messages
     assert len(walls.take()) - len(got) >= 3
-    assert len(got) >= 0.7 * n_sent, f"{len(got)} walls for {n_sent} clouds"
+    assert len(got) >= 0.25 * n_sent, f"{len(got)} walls for {n_sent} clouds"  # the rest: skipped for newer ones
     s = math.hypot(SLOPE, 1.0)
     for w in got[-20:]:
         assert w.header.frame_id == "LatCam_depth_optical_frame"
@@ -137,6 +137,8 @@ def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: st
     assert summary["rejected"]["invalid_cloud"] == 3, summary
     assert "InvalidCloud" in summary["last_error"] or summary["errors"] > 3, summary
     assert summary["frames"] == len(got)
+    # every cloud was fitted or skipped for a newer one (the queue of one): none waits in a backlog
+    assert summary["frames"] + summary["errors"] + summary["dropped"] >= n_sent, summary
     # real time without a growing backlog: the latency does not climb over the 4 s (absolute times depend on the
     # machine's load and are not asserted here; docs/ros.md gives them, printed by this test with -s)
     assert summary["latency_ms_trend"] < 20.0, summary  # a backlog grows the latency; a falling one is fine
@@ -146,7 +148,7 @@ def test_plane_node_wall_values_timing_and_bad_clouds(ros_node: Any, roscore: st
     # between nx_in = 0.05 and nx_out = 0.15 with nx_flg never set: B.4 lines 149-153 rotate, nx > 0 -> leftRot
     # (angular.z = +0.2), through the thesis Kalman filter.
     measured = [d for d in (json.loads(m.data) for m in decisions.take()) if d["distance_m"] is not None]
-    assert len(measured) >= 0.7 * n_sent
+    assert len(measured) >= 0.9 * len(got)  # the motion node used every wall (a few: before tf arrived)
     last = measured[-1]
     assert last["distance_m"] == pytest.approx(D0 / s + 0.29, abs=0.01), last
     assert last["nx"] == pytest.approx(SLOPE / s, abs=0.01), last

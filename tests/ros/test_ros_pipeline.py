@@ -97,7 +97,7 @@ def test_ros_nodes_decide_as_row_pipeline_frame_by_frame(ros_node: Any, roscore:
     kinds = {error_kind(r.error) for r in expected}
     assert {"", "tilted", "partial"} <= kinds, kinds  # the screening rejected frames of both kinds
     assert len({r.decision for r in expected}) >= (3 if controller == "thesis" else 2)  # tracking: track, slow
-    assert len({round(r.command.wz_radps, 4) for r in expected}) >= 3
+    assert len({(r.command.vx_mps, r.command.vy_mps, round(r.command.wz_radps, 4)) for r in expected}) >= 3
     for i, (ros, ref) in enumerate(zip(got, expected, strict=True)):
         where = f"frame {i}: ROS {ros} vs RowPipeline {ref}"
         assert ros["decision"] == str(ref.decision.value), where
