@@ -141,3 +141,18 @@ def test_nodes_publish_diagnostics_and_markers(ros_node: Any, roscore: str, star
     assert np.mean([p.y for p in line.points]) == pytest.approx(0.0, abs=0.02)
     for c in (diags, markers):
         c.close()
+
+
+def test_frame_stats_count_rejections_by_kind() -> None:
+    from vinerow.ros.stats import FrameStats
+
+    s = FrameStats()
+    s.add(0.002, 0.010, seq=0)
+    s.add(0.003, 0.011, seq=1, reject="tilted", text="plane normal 90.0 deg from horizontal > 30: not a wall")
+    s.add(0.002, 0.012, seq=3, reject="tilted", text="plane normal 80.0 deg")
+    s.error("InvalidCloud: empty", seq=4, kind="invalid_cloud")
+    out = s.summary()
+    assert (out["frames"], out["errors"], out["dropped"]) == (1, 3, 1)
+    assert out["rejected"] == {"invalid_cloud": 1, "tilted": 2}
+    assert out["last_error"] == "InvalidCloud: empty"
+    assert out["latency_ms_p50"] == pytest.approx(11.0)  # rejected frames were published too: timed
