@@ -180,6 +180,21 @@ def spin(name: str, node: Callable[[Any], Any], argv: Sequence[str] | None) -> i
     return 0
 
 
+LATENCY_WARN_MS = 50.0  # the decision latency bound of issue 15: a p99 above it is a WARN
+
+
+def stats_level(summary: Mapping[str, Any], reported: int, what: str) -> tuple[int, str] | None:
+    """(level, message) of a FrameStats summary: STALE when no frame came since ``reported`` frames,
+    WARN when the latency p99 is over :data:`LATENCY_WARN_MS`; None when neither (the node says)."""
+    from vinerow.ros.messages import DIAG_STALE, DIAG_WARN
+
+    if summary["frames"] + summary["errors"] == reported:
+        return DIAG_STALE, f"no {what}"
+    if summary["latency_ms_p99"] > LATENCY_WARN_MS:
+        return DIAG_WARN, f"latency p99 {summary['latency_ms_p99']:.0f} ms"
+    return None
+
+
 def summary_values(summary: Mapping[str, Any]) -> dict[str, str]:
     """Diagnostic key-values of a stats summary: numbers with 3 decimals, dicts as JSON."""
     out: dict[str, str] = {}

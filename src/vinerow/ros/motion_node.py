@@ -61,11 +61,11 @@ from vinerow.ros._node import (
     diagnostics_publisher,
     read_params,
     spin,
+    stats_level,
     summary_values,
 )
 from vinerow.ros.messages import (
     DIAG_OK,
-    DIAG_STALE,
     DIAG_WARN,
     diagnostic_array,
     is_no_wall,
@@ -76,7 +76,6 @@ from vinerow.ros.messages import (
     wall_class,
     wall_markers,
 )
-from vinerow.ros.plane_node import LATENCY_WARN_MS
 from vinerow.ros.stats import FrameStats
 from vinerow.ros.topics import MARKERS as TOPIC_MARKERS
 from vinerow.ros.topics import ODOM as TOPIC_ODOM
@@ -262,16 +261,10 @@ class MotionNode(RosNode):
             values = summary_values({**summary, **self.counts, **state_values(self.last)})
         values["steering_mode"] = self.steering_mode or "unknown"
         values["filter"], values["controller"] = str(self.pipeline.config.filter), str(self.pipeline.config.controller)
-        seen = summary["frames"] + summary["errors"]
-        if seen == self._reported:
-            level, text = DIAG_STALE, "no walls"
-        elif summary["latency_ms_p99"] > LATENCY_WARN_MS:
-            level, text = DIAG_WARN, f"decision latency p99 {summary['latency_ms_p99']:.0f} ms"
-        elif self.last is not None and self.last.decision is Decision.STOP:
-            level, text = DIAG_WARN, f"stopped: {values['safety']}"
-        else:
-            level, text = DIAG_OK, values["decision"]
-        self._reported = seen
+        stopped = self.last is not None and self.last.decision is Decision.STOP
+        level, text = stats_level(summary, self._reported, "walls") or (
+            (DIAG_WARN, f"stopped: {values['safety']}") if stopped else (DIAG_OK, values["decision"]))
+        self._reported = summary["frames"] + summary["errors"]
         self.diag_pub.publish(diagnostic_array(self.rospy.Time.now(), self.rospy.get_name().lstrip("/"), level,
                                                text, values))
 

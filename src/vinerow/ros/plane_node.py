@@ -62,12 +62,11 @@ from vinerow.ros._node import (
     json_string,
     read_params,
     spin,
+    stats_level,
     summary_values,
 )
 from vinerow.ros.messages import (
     DIAG_OK,
-    DIAG_STALE,
-    DIAG_WARN,
     cloud_from_points,
     diagnostic_array,
     no_wall_msg,
@@ -83,7 +82,6 @@ from vinerow.ros.topics import WALL as TOPIC_WALL
 
 _PIPE = PipelineConfig()
 _CROP = CropBox()
-LATENCY_WARN_MS = 50.0  # the decision latency bound of issue 15: a p99 above it is a WARN
 
 PLANE_PARAMS = (
     Param("threshold", _PIPE.plane.threshold_m, as_positive, "RANSAC inlier distance, m (B.3 line 35)"),
@@ -232,14 +230,9 @@ class PlaneNode(RosNode):
         summary = self.stats.summary()
         self.stats_pub.publish(json_string(self.rospy, summary))
         self.rospy.logdebug(json.dumps(summary))
-        seen = summary["frames"] + summary["errors"]
-        if seen == self._reported:
-            level, text = DIAG_STALE, "no clouds"
-        elif summary["latency_ms_p99"] > LATENCY_WARN_MS:
-            level, text = DIAG_WARN, f"latency p99 {summary['latency_ms_p99']:.0f} ms"
-        else:
-            level, text = DIAG_OK, f"{summary['frames']} walls, {summary['errors']} frames without"
-        self._reported = seen
+        level, text = stats_level(summary, self._reported, "clouds") or (
+            DIAG_OK, f"{summary['frames']} walls, {summary['errors']} frames without")
+        self._reported = summary["frames"] + summary["errors"]
         self.diag_pub.publish(diagnostic_array(self.rospy.Time.now(), self.rospy.get_name().lstrip("/"), level,
                                                text, summary_values(summary)))
 
