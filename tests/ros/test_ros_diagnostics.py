@@ -141,6 +141,7 @@ def test_nodes_publish_diagnostics_and_markers(ros_node: Any, roscore: str, star
     assert np.mean([p.y for p in line.points]) == pytest.approx(0.0, abs=0.02)
     for c in (diags, markers):
         c.close()
+    state.unregister()  # the latched state must not reach the other tests' nodes
 
 
 def test_frame_stats_count_rejections_by_kind() -> None:

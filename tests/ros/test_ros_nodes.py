@@ -415,10 +415,12 @@ def test_gamepad_node_publishes_joy_on_change_and_autorepeat(ros_node: Any, rosc
     assert list(msgs[axes.index(pressed[0])].buttons) == list(pressed[1])
     # 60 polls at 50 Hz = 1.2 s: the changes plus the 20 Hz repeats, not one message per poll
     assert 15 <= len(msgs) <= 45, len(msgs)
-    time.sleep(1.5)
+
+    def log() -> str:
+        return "\n".join(p.read_text() for p in tmp_path.glob("gamepad_*.log"))
+
+    wait_until(lambda: "no gamepad" in log(), 60, "the gamepad node to say it has no pad")  # slow start under load
     assert alive(proc)
-    log = "\n".join(p.read_text() for p in tmp_path.glob("gamepad_*.log"))
-    assert "no gamepad" in log
     got.close()
 
 

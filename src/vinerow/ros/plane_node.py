@@ -148,6 +148,7 @@ class PlaneNode(RosNode):
         self.mounts = MountLookup(rospy, p["base_frame"])
         self.pipelines: dict[str, RowPipeline] = {}  # one per camera frame: its mount from tf
         self.stats = FrameStats()
+        self.stats_lock = threading.Lock()  # the worker adds, the timer summarises
         self._reported = 0  # frames + errors at the last diagnostics message
         warm_up(np.float32)
         warm_up_quality()
@@ -189,7 +190,10 @@ class PlaneNode(RosNode):
                 self._ready.wait_for(lambda: self._newest is not None or self.rospy.is_shutdown(), timeout=1.0)
                 msg, self._newest = self._newest, None
             if msg is not None and not self.rospy.is_shutdown():
-                self.on_cloud(msg)
+                try:
+                    self.on_cloud(msg)
+                except Exception as exc:  # as rospy does for a callback: log it, keep the node (and the worker) up
+                    self.warn("bug", f"cloud {msg.header.seq}: {type(exc).__name__}: {exc}")
 
     def on_cloud(self, msg: Any) -> None:
         """One cloud through the pipeline's perception and screening; its wall or no-wall message published."""
@@ -215,7 +219,8 @@ class PlaneNode(RosNode):
             return
         self.wall_pub.publish(wall_msg_from_plane(plane, msg.header.stamp, frame_id))
         latency_s = self.rospy.get_time() - stamp_to_s(msg.header.stamp)
-        self.stats.add(time.perf_counter() - t0, latency_s, seq)
+        with self.stats_lock:
+            self.stats.add(time.perf_counter() - t0, latency_s, seq)
 
     def reject(self, msg: Any, frame_id: str, t0: float, error: str, kind: str = "") -> None:
         """A cloud without a usable wall: counted by kind, logged (throttled), a no-wall message published."""
@@ -224,10 +229,12 @@ class PlaneNode(RosNode):
         if self.publish_rejected:
             self.wall_pub.publish(no_wall_msg(msg.header.stamp, frame_id))
         latency_s = self.rospy.get_time() - stamp_to_s(msg.header.stamp)
-        self.stats.add(time.perf_counter() - t0, latency_s, int(msg.header.seq), reject=kind, text=error)
+        with self.stats_lock:
+            self.stats.add(time.perf_counter() - t0, latency_s, int(msg.header.seq), reject=kind, text=error)
 
     def on_timer(self, _event: Any) -> None:
-        summary = self.stats.summary()
+        with self.stats_lock:
+            summary = self.stats.summary()
         self.stats_pub.publish(json_string(self.rospy, summary))
         self.rospy.logdebug(json.dumps(summary))
         level, text = stats_level(summary, self._reported, "clouds") or (
