@@ -14,11 +14,14 @@ from vinerow.errors import BagError
 from vinerow.io.bags import write_cloud_bag
 from vinerow.io.replay import (
     CSV_COLUMNS,
+    TOPIC_CLOUD,
     TOPIC_CMD_VEL,
     TOPIC_DECISION,
+    TOPIC_MARKER,
     TOPIC_PLANE,
     TOPIC_POINT,
     TOPIC_ROW,
+    TOPIC_TF_STATIC,
     replay_bag,
     write_outputs,
 )
@@ -127,7 +130,9 @@ def test_outputs_csv_plot_and_mcap(tmp_path: Path) -> None:
     assert out.mcap.read_bytes()[:8] == b"\x89MCAP0\r\n"
     with Reader(out.mcap) as r:
         counts = {c.topic: c.msgcount for c in r.connections}
-        assert counts == {TOPIC_PLANE: 8, TOPIC_ROW: 9, TOPIC_DECISION: 9, TOPIC_CMD_VEL: 9, TOPIC_POINT: 8}
+        # clouds at most 5 per second of bag time: frames 0 and 6 (0.2 s) and the last one (1 s)
+        assert counts == {TOPIC_PLANE: 8, TOPIC_ROW: 9, TOPIC_DECISION: 9, TOPIC_CMD_VEL: 9, TOPIC_POINT: 8,
+                          TOPIC_TF_STATIC: 1, TOPIC_CLOUD: 3, TOPIC_MARKER: 9}
         defs = {c.topic: c.msgdef.data for c in r.connections}
         assert "float64[] normal_vector" in defs[TOPIC_PLANE]
         from rosbags.typesys import get_types_from_msg

@@ -17,13 +17,18 @@ from vinerow.cli._common import (
     progress_bar,
 )
 from vinerow.errors import BagError
+from vinerow.io.recorded import INITIAL_STATES, RECORDED_CMD_VEL_TOPIC, RECORDED_DECISION_TOPIC
 
 DESCRIPTION = """\
 Replay a recorded bag without ROS: read ROS 1 .bag files or ROS 2 bags (a bag folder, or a
 single .db3 or .mcap file), decode each sensor_msgs/PointCloud2 frame, fit the wall plane, run
 the filter and the controller, and write frames.csv (stamp, raw and filtered distance and angle,
-decision), fig_4_7.png (thesis Fig. 4.7) and replay.mcap (open it in Foxglove) into --out.
-Damaged bags are read as far as they go; unreadable frames are counted as skipped."""
+decision), fig_4_7.png (thesis Fig. 4.7) and replay.mcap (open it in Foxglove: tf, a decimated
+cloud and the plane marker for the 3D panel, and the plane, row state, decisions and commands) into
+--out.  Planes found but rejected (tilted, too few inliers, covering too little of the view...) are
+counted by reason.  When the bag holds the robot's own decisions (--decision-topic) and commands
+(--cmd-vel-topic), the replayed ones are compared with them.  Damaged bags are read as far as they
+go; unreadable frames are counted as skipped."""
 
 EPILOG = """\
 examples:
@@ -31,9 +36,14 @@ examples:
   vinerow replay rosbag2_2024_05_01/ --topic /LatCam/depth/color/points --out runs/day1
   vinerow replay run.mcap --no-crop --threshold 0.02 --json > summary.json
 
---json prints ONE object: bag, storage, topic, frames, frames_with_plane, skipped, fps, per_frame
-(a list in bag order of {stamp, normal, offset, inliers}, null plane fields where no plane was found),
-outputs and warnings.  The progress bar goes to stderr (quiet in logs; --no-progress turns it off).
+  vinerow replay robot_run.bag --initial-state bag    # start the filter where the robot's was
+
+--json prints ONE object: bag, storage, topic, frames, frames_with_plane, frames_measured, rejected
+({reason: count}: tilt, view_coverage, min_inliers, degenerate_support, ...), no_plane, skipped, fps,
+decisions, recorded ({decisions, commands}: agreement with the robot's recorded ones, or null),
+initial_state, per_frame (a list in bag order of {stamp, normal, offset, inliers}, null plane fields
+where no plane was found), outputs and warnings.  The progress bar goes to stderr (quiet in logs;
+--no-progress turns it off).
 
 exit status: 0 replayed (also when some frames were skipped: see "skipped" and the warnings),
 1 an output could not be written (nothing is left half-written: the files are staged and renamed into
@@ -60,8 +70,27 @@ def register(subparsers: Any) -> None:
     p.add_argument("--crop-y", type=finite_float, nargs=2, metavar=("MIN", "MAX"), default=None,
                    help="crop box vertical interval in metres, camera frame, y down (thesis B.3: -0.6 0.3)")
     p.add_argument("--seed", type=nonnegative_int, default=0, metavar="N", help="RANSAC random seed (default 0)")
+    p.add_argument("--initial-state", choices=INITIAL_STATES, default="fresh",
+                   help="fresh: the thesis filter starts at its x0 (default); bag: at the robot's first recorded "
+                        "estimate on --decision-topic (an error if the bag has none)")
+    p.add_argument("--decision-topic", type=topic_name, metavar="T", default=RECORDED_DECISION_TOPIC,
+                   help=f"the robot's recorded decisions, std_msgs/String JSON of the motion node "
+                        f"(default {RECORDED_DECISION_TOPIC}); compared with the replayed ones when present")
+    p.add_argument("--cmd-vel-topic", type=topic_name, metavar="T", default=RECORDED_CMD_VEL_TOPIC,
+                   help=f"the robot's recorded velocity command, geometry_msgs/Twist (default "
+                        f"{RECORDED_CMD_VEL_TOPIC}); compared when the decisions carry no command")
+    p.add_argument("--cloud-stride", type=nonnegative_int, metavar="N", default=8,
+                   help="replay.mcap gets every N-th pixel of the cloud in both directions, at most "
+                        "5 clouds per second of the bag (default 8; 0: no cloud)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
+
+
+def topic_name(text: str) -> str:
+    """A ROS graph name as a bag stores it: absolute, no spaces."""
+    if not text.startswith("/") or len(text) < 2 or any(c.isspace() for c in text):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a topic name (absolute, like /cmd_vel)")
+    return text
 
 
 def plane_config_from_args(args: argparse.Namespace) -> Any:
@@ -100,7 +129,9 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         result = replay_bag(args.bag, topic=args.topic, plane_config=config, seed=args.seed,
-                            progress=progress, on_start=on_start)
+                            progress=progress, on_start=on_start, initial_state=args.initial_state,
+                            decision_topic=args.decision_topic, cmd_vel_topic=args.cmd_vel_topic,
+                            cloud_stride=args.cloud_stride)
     finally:
         if bar is not None:
             bar.close()
@@ -114,10 +145,23 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
     else:
-        rep = result.report
-        print(f"{rep.path}: {summary['frames']} frames from {rep.topic} ({rep.storage}), "
-              f"{summary['frames_with_plane']} with a plane, {rep.skipped} skipped, {summary['fps']:.1f} frames/s")
-        for w in rep.warnings[:10]:
-            print(f"  warning: {w}")
+        print_summary(result, summary)
         print(f"wrote {outputs.csv}, {outputs.plot}, {outputs.mcap}")
     return 0
+
+
+def print_summary(result: Any, summary: dict[str, Any]) -> None:
+    """The human summary: counts, rejected planes, the comparison with the recording, warnings."""
+    rep = result.report
+    rejected = summary["rejected"]
+    why = f" ({', '.join(f'{k} {n}' for k, n in rejected.items())})" if rejected else ""
+    print(f"{rep.path}: {summary['frames']} frames from {rep.topic} ({rep.storage}), "
+          f"{summary['frames_with_plane']} with a plane, {sum(rejected.values())} of them rejected{why}, "
+          f"{summary['frames_measured']} measured, {rep.skipped} skipped, {summary['fps']:.1f} frames/s")
+    for agreement in (result.decision_agreement, result.command_agreement):
+        if agreement is not None:
+            print(agreement.line())
+    print(result.initial_state_note())
+    warnings = [*rep.warnings[:10], *result.replay_warnings()]
+    for w in warnings:
+        print(f"  warning: {w}")
