@@ -317,8 +317,42 @@ def figure_slip_curves(path: Path, soil: Soil, radius_m: float, width_m: float, 
 # --- vinerow replay -----------------------------------------------------------------------------
 
 
+def _replay_unmeasured_note(frames: Sequence[ReplayFrame]) -> str:
+    """Why a replay has no measured wall: the planes rejected, by reason, and the frames without a plane."""
+    rejected: dict[str, int] = {}
+    for f in frames:
+        key = getattr(f, "rejected", "")
+        if key:
+            rejected[key] = rejected.get(key, 0) + 1
+    without = sum(1 for f in frames if getattr(f, "plane", None) is None and not getattr(f, "rejected", ""))
+    n = sum(rejected.values())
+    parts = [f"{n} planes rejected ({', '.join(f'{k} {v}' for k, v in rejected.items())})"] if rejected else []
+    if without:
+        parts.append(f"{without} frames without a plane")
+    return "no measured wall in this bag" + (": " + ", ".join(parts) if parts else "")
+
+
+def _shade_runs(ax: Any, t: Any, mask: Any, label: str) -> None:
+    """Light bands over the runs of frames where ``mask`` holds (one legend entry)."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return
+    step = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    starts = idx[np.r_[True, np.diff(idx) > 1]]
+    ends = idx[np.r_[np.diff(idx) > 1, True]]
+    for k, (a, b) in enumerate(zip(starts, ends, strict=True)):
+        ax.axvspan(float(t[a]) - 0.5 * step, float(t[b]) + 0.5 * step, color="tab:red", alpha=0.12, lw=0,
+                   label=label if k == 0 else None)
+
+
 def figure_replay(frames: Sequence[ReplayFrame], bag_name: str, path: Path) -> Path:
-    """Thesis Fig. 4.7 of a replayed bag: measured and filtered angle and distance, and the decisions."""
+    """Thesis Fig. 4.7 of a replayed bag: measured and filtered angle and distance, and the decisions.
+
+    Measured points are the frames whose wall the filter used; walls found but rejected by the safety
+    screen are crosses and every frame whose plane was rejected is shaded; the filtered line starts at
+    the first measurement (before it, it is only the filter's initial state).  Without any measurement
+    the axes say so, and why.
+    """
     t0 = frames[0].stamp_s
     t = np.array([f.stamp_s - t0 for f in frames])
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, gridspec_kw={"height_ratios": [3, 3, 1.4]})
@@ -326,13 +360,27 @@ def figure_replay(frames: Sequence[ReplayFrame], bag_name: str, path: Path) -> P
         ("heading_raw_deg", "heading_filtered_deg", "tab:red", "angle to the wall,\nbase_link (deg)", "deg"),
         ("distance_raw_m", "distance_filtered_m", "tab:blue", "distance to the wall,\nbase_link (m)", "m"),
     )
+    used = np.array([bool(getattr(f, "measured", True)) for f in frames])
+    rejected = np.array([bool(getattr(f, "rejected", "")) for f in frames])
     for ax, (raw_key, filt_key, color, ylabel, unit) in zip(axes[:2], series, strict=True):
         raw = np.array([getattr(f, raw_key) for f in frames], dtype=np.float64)
+        measured = np.where(used & np.isfinite(raw), raw, np.nan)
+        refused = np.where(rejected & np.isfinite(raw), raw, np.nan)
         filt = np.array([getattr(f, filt_key) for f in frames], dtype=np.float64)
-        ax.plot(t, raw, ".", ms=3, color="tab:gray", label="measured")
-        ax.plot(t, filt, "-", color=color, label="filtered")
+        start = int(np.flatnonzero(np.isfinite(measured))[0]) if np.isfinite(measured).any() else len(frames)
+        filt[:start] = np.nan  # before the first measurement the estimate is only the initial state
+        if np.isfinite(measured).any():
+            ax.plot(t, measured, ".", ms=3, color="tab:gray", label="measured")
+            ax.plot(t, filt, "-", color=color, label="filtered")
+        else:
+            ax.text(0.5, 0.5, _replay_unmeasured_note(frames), transform=ax.transAxes, ha="center", va="center",
+                    fontsize=9, color="#444444", wrap=True)
+            ax.set_yticks([])
+        if np.isfinite(refused).any():
+            ax.plot(t, refused, "x", ms=4, color="tab:orange", label="rejected (not used)")
+        _shade_runs(ax, t, rejected, "plane rejected")
         ax.set_ylabel(ylabel)
-        _fit_y(ax, raw, raw, filt, unit)
+        _fit_y(ax, measured, np.where(np.isfinite(measured), measured, refused), filt, unit)
         ax.grid(alpha=0.3)
         legend_outside(ax)
     ax = axes[2]
@@ -341,6 +389,7 @@ def figure_replay(frames: Sequence[ReplayFrame], bag_name: str, path: Path) -> P
     ax.set_yticks(range(len(names)), names)
     ax.set_ylabel("controller decision")
     ax.set_xlabel(f"time from the first frame (s; first stamp {t0:.3f} s)")
+    ax.set_xlim(float(t[0]), max(float(t[-1]), float(t[0]) + 1e-3))
     ax.grid(alpha=0.3)
     fig.suptitle(f"Measured and filtered angle and distance (thesis Fig. 4.7): {bag_name}")
     return save(fig, path)

@@ -567,7 +567,7 @@ def _ros2_typestore() -> Any:
     return ts
 
 
-# (topic, ROS 2 type) of every MCAP topic, in the order the connections are made
+# (topic, ROS 2 type) of every MCAP topic
 MCAP_TOPICS: tuple[tuple[str, str], ...] = (
     (TOPIC_TF_STATIC, "tf2_msgs/msg/TFMessage"),
     (TOPIC_CLOUD, "sensor_msgs/msg/PointCloud2"),
@@ -721,9 +721,11 @@ def write_mcap(result: ReplayResult, path: Path) -> Path:
     with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
         bag_dir = Path(tmp) / "bag"
         with Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-            conns = {topic: w.add_connection(topic, msgtype, typestore=m.ts) for topic, msgtype in MCAP_TOPICS}
+            conns: dict[str, Any] = {}  # made on a topic's first message: no empty channels
 
             def write(topic: str, t_ns: int, msg: Any) -> None:
+                if topic not in conns:
+                    conns[topic] = w.add_connection(topic, types[topic], typestore=m.ts)
                 w.write(conns[topic], t_ns, m.ts.serialize_cdr(msg, types[topic]))
 
             for f in result.frames:
