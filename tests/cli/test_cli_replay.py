@@ -128,9 +128,14 @@ def test_help_describes_the_command(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         main(["replay", "--help"])
     text = capsys.readouterr().out
-    words = ("--topic", "--out", "--json", "--threshold", "--no-crop", "--crop-z", "--crop-y", "--seed", "Foxglove")
+    words = ("--topic", "--out", "--json", "--threshold", "--no-crop", "--crop-z", "--crop-y", "--seed", "Foxglove",
+             "--initial-state", "--decision-topic", "--cmd-vel-topic", "--cloud-stride", "rejected",
+             "/motion_control/decision", "/cmd_vel")
     for word in words:
         assert word in text
+    from vinerow.io.replay import CLOUD_RATE_HZ
+
+    assert f"at most {CLOUD_RATE_HZ:g} clouds per second" in " ".join(text.split())
 
 
 def test_empty_out_is_refused_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -158,3 +163,79 @@ def test_a_failed_write_leaves_no_output(tmp_path: Path, capsys: pytest.CaptureF
     assert rc == (1 if isinstance(failure, OSError) else 130)
     assert not (tmp_path / "out").exists()  # frames.csv was written first, and removed with the rest
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_summary_explains_rejected_planes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from replay_bags import tilted_frames
+
+    bag = write_cloud_bag(tmp_path / "tilt.bag", tilted_frames(5))
+    rc = main(["replay", str(bag), "--no-progress", "--out", str(tmp_path / "o")])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "5 with a plane, 5 of them rejected (tilt 5), 0 measured, 0 skipped" in out
+    assert "  warning: 5 of 5 planes found were rejected and not used as measurements: 5 tilted" in out
+    assert "  warning: no frame gave a wall measurement" in out
+    assert "initial state: fresh filter (the bag has no recorded estimate)" in out
+    rc, s, _ = run_json(capsys, str(bag), "--out", str(tmp_path / "o2"))
+    assert s["rejected"] == {"tilt": 5}
+    assert s["frames_measured"] == 0
+
+
+def test_recorded_decisions_and_initial_state_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from replay_bags import robot_bag
+
+    bag = robot_bag(tmp_path / "robot.bag", 12)
+    rc = main(["replay", str(bag), "--no-progress", "--out", str(tmp_path / "o")])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "decisions: " in out
+    assert "first disagreement at frame 0 (stamp 1700000000.000 s): recorded goStraight, replayed goCloser" in out
+    assert "initial state: fresh filter, although the bag holds the robot's recorded estimate" in out
+    rc, s, _ = run_json(capsys, str(bag), "--out", str(tmp_path / "o2"), "--initial-state", "bag")
+    assert rc == 0
+    assert s["recorded"]["decisions"]["agreement_pct"] == 100.0  # type: ignore[index]
+    assert s["initial_state"]["used"] == "bag"  # type: ignore[index]
+    rc, s, _ = run_json(capsys, str(bag), "--out", str(tmp_path / "o3"), "--decision-topic", "/other",
+                        "--cmd-vel-topic", "/none")
+    assert s["recorded"] == {"decisions": None, "commands": None}
+
+
+def test_cloud_stride_zero_writes_no_cloud(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from rosbags.rosbag2 import Reader
+
+    bag = write_cloud_bag(tmp_path / "r.bag", frames(2))
+    rc, _, _ = run_json(capsys, str(bag), "--out", str(tmp_path / "o"), "--cloud-stride", "0")
+    assert rc == 0
+    with Reader(tmp_path / "o" / "replay.mcap") as r:
+        topics = {c.topic for c in r.connections}
+    assert "/vinerow/cloud" not in topics
+    assert {"/tf_static", "/vinerow/plane_marker"} <= topics
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["--initial-state", "warm"], "argument --initial-state: invalid choice: 'warm'"),
+    (["--decision-topic", "decision"], "argument --decision-topic: 'decision' is not a topic name"),
+    (["--cmd-vel-topic", "/cmd vel"], "argument --cmd-vel-topic: '/cmd vel' is not a topic name"),
+    (["--cloud-stride", "-1"], "--cloud-stride"),
+    (["--cloud-stride", "2.5"], "--cloud-stride"),
+])
+def test_bad_new_options_are_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str],
+                                             words: str) -> None:
+    bag = write_cloud_bag(tmp_path / "run.bag", frames(1))
+    with pytest.raises(SystemExit) as info:
+        main(["replay", str(bag), *argv])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert words in err
+
+
+def test_initial_state_bag_without_recording_is_one_line_exit_2(tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    bag = write_cloud_bag(tmp_path / "run.bag", frames(2))
+    rc = main(["replay", str(bag), "--initial-state", "bag", "--no-progress", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert len(err.splitlines()) == 1
+    assert "--initial-state bag needs the robot's recorded decisions" in err
+    assert not (tmp_path / "o").exists()
