@@ -12,7 +12,9 @@ temporary folder).  For each bag:
   frames per second of the whole loop (median and best of ``--repeats``
   runs: the machine is shared); the target is >= 100 frames/s;
 - ``read+decode``: the same bag read and decoded to (480, 640, 3) float32
-  without the pipeline.
+  without the pipeline;
+- ``outputs``: :func:`vinerow.io.replay.write_outputs` of the last run (frames.csv, Fig. 4.7 and
+  replay.mcap with tf, the decimated clouds and the plane markers): seconds and the MCAP's size.
 
 Peer, in the same run: Debian's ``rosbag.Bag.read_messages`` with
 ``sensor_msgs.point_cloud2.read_points`` (the usual rospy way to get x, y, z
@@ -33,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from vinerow.io.bags import open_clouds, write_cloud_bag
-from vinerow.io.replay import replay_bag
+from vinerow.io.replay import replay_bag, write_outputs
 
 H, W = 480, 640
 
@@ -106,19 +108,24 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="vinerow_bench_replay_"))
     print(f"{args.frames} frames of {W}x{H} (x y z rgb, point_step 16) per bag")
     print(f"{'bag':8} {'replay fps median':>17} {'best':>6} {'pipeline p50/p99 ms':>20} {'planes':>8} "
-          f"{'read+decode fps':>15}")
+          f"{'rejected':>8} {'read+decode fps':>15} {'outputs s':>9} {'mcap MB':>7}")
     ros1_decode = None
     try:
         for storage, name in (("ros1", "b.bag"), ("sqlite3", "b_db3"), ("mcap", "b.mcap")):
             bag = write_cloud_bag(tmp / name, realsense_messages(args.frames, storage), storage=storage)  # type: ignore[arg-type]
             replay_bag(bag)  # warm: kernels loaded, page cache filled
-            runs = [replay_bag(bag).summary() for _ in range(args.repeats)]
+            results = [replay_bag(bag) for _ in range(args.repeats)]
+            runs = [r.summary() for r in results]
             fps = sorted(r["fps"] for r in runs)
             med, best = fps[len(fps) // 2], fps[-1]
             s = runs[-1]
             dec = max(read_decode_fps(bag)[0] for _ in range(args.repeats))
+            t_out = time.perf_counter()
+            outputs = write_outputs(results[-1], tmp / f"out_{storage}")
+            t_out = time.perf_counter() - t_out
             print(f"{storage:8} {med:17.1f} {best:6.1f} {s['pipeline_ms_p50']:9.2f}/{s['pipeline_ms_p99']:<10.2f} "
-                  f"{s['frames_with_plane']:>4}/{s['frames']:<3} {dec:15.1f}"
+                  f"{s['frames_with_plane']:>4}/{s['frames']:<3} {sum(s['rejected'].values()):8d} {dec:15.1f} "
+                  f"{t_out:9.2f} {outputs.mcap.stat().st_size / 1e6:7.2f}"
                   f"   {'OK' if med >= 100 else 'BELOW'} (target >= 100 frames/s, median)")
             if storage == "ros1":
                 ros1_decode = dec

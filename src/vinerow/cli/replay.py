@@ -161,7 +161,8 @@ def print_summary(result: Any, summary: dict[str, Any]) -> None:
     for agreement in (result.decision_agreement, result.command_agreement):
         if agreement is not None:
             print(agreement.line())
-    print(result.initial_state_note())
-    warnings = [*rep.warnings[:10], *result.replay_warnings()]
+    note = result.initial_state_note()
+    print(note)
+    warnings = [*rep.warnings[:10], *(w for w in result.replay_warnings() if w != note)]  # the note is printed
     for w in warnings:
         print(f"  warning: {w}")
