@@ -35,8 +35,7 @@ examples:
   vinerow replay field_day1.bag                       # writes field_day1_replay/
   vinerow replay rosbag2_2024_05_01/ --topic /LatCam/depth/color/points --out runs/day1
   vinerow replay run.mcap --no-crop --threshold 0.02 --json > summary.json
-
-  vinerow replay robot_run.bag --initial-state bag    # start the filter where the robot's was
+  vinerow replay robot_run.bag --initial-state bag    # start where the robot's filter was
 
 --json prints ONE object: bag, storage, topic, frames, frames_with_plane, frames_measured, rejected
 ({reason: count}: tilt, view_coverage, min_inliers, degenerate_support, ...), no_plane, skipped, fps,
@@ -47,8 +46,9 @@ where no plane was found), outputs and warnings.  The progress bar goes to stder
 
 exit status: 0 replayed (also when some frames were skipped: see "skipped" and the warnings),
 1 an output could not be written (nothing is left half-written: the files are staged and renamed into
-place), 2 bad input (no such bag, not a bag, missing topic, no readable frame, bad or empty --out),
-130 interrupted (nothing is written)."""
+place), 2 bad input (no such bag, not a bag, missing topic, no readable frame, bad or empty --out,
+a bad option value, --initial-state bag on a bag without a recorded estimate), 130 interrupted
+(nothing is written)."""
 
 
 def register(subparsers: Any) -> None:
@@ -72,7 +72,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=nonnegative_int, default=0, metavar="N", help="RANSAC random seed (default 0)")
     p.add_argument("--initial-state", choices=INITIAL_STATES, default="fresh",
                    help="fresh: the thesis filter starts at its x0 (default); bag: at the robot's first recorded "
-                        "estimate on --decision-topic (an error if the bag has none)")
+                        "estimate on --decision-topic, the controller's flags where its decision left them (an "
+                        "error if the bag has none)")
     p.add_argument("--decision-topic", type=topic_name, metavar="T", default=RECORDED_DECISION_TOPIC,
                    help=f"the robot's recorded decisions, std_msgs/String JSON of the motion node "
                         f"(default {RECORDED_DECISION_TOPIC}); compared with the replayed ones when present")
