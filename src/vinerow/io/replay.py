@@ -3,7 +3,11 @@
 :func:`replay_bag` reads the PointCloud2 frames of a ROS 1 or ROS 2 bag
 (:mod:`vinerow.io.bags`), feeds each to a
 :class:`vinerow.pipeline.RowPipeline` (crop, plane fit, wall in base_link,
-filter, controller) and collects one :class:`ReplayFrame` per frame.
+filter, controller) and collects one :class:`ReplayFrame` per frame.  The
+result explains itself: planes found but rejected are counted by reason
+(:data:`REJECTIONS`), and when the bag holds the robot's own decisions and
+commands (:mod:`vinerow.io.recorded`) the replayed ones are compared with
+them; the filter can start from the robot's first recorded estimate.
 :func:`write_outputs` then writes
 
 * ``frames.csv``: per frame the stamp, raw and filtered distance and angle,
@@ -11,8 +15,9 @@ filter, controller) and collects one :class:`ReplayFrame` per frame.
 * ``fig_4_7.png``: the thesis Fig. 4.7, measured and filtered angle and
   distance over time (plus the decisions);
 * ``replay.mcap``: a ROS 2 MCAP file (cdr, with embedded message
-  definitions, so Foxglove opens it) with the plane, the raw and filtered
-  values and the decisions on their own topics.
+  definitions, so Foxglove opens it): tf, the decimated clouds and the plane
+  marker for the 3D panel, and the plane, the raw and filtered values, the
+  decisions and the commands on their own topics (:data:`MCAP_TOPICS`).
 """
 
 from __future__ import annotations
