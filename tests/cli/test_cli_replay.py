@@ -189,7 +189,8 @@ def test_recorded_decisions_and_initial_state_bag(tmp_path: Path, capsys: pytest
     out = capsys.readouterr().out
     assert rc == 0
     assert "decisions: " in out
-    assert "first disagreement at frame 0 (stamp 1700000000.000 s): recorded goStraight, replayed goCloser" in out
+    assert ("first disagreement at 0.000 s (frame 0, stamp 1700000000.000 s): recorded goStraight, "
+            "replayed goCloser") in out
     assert "initial state: fresh filter, although the bag holds the robot's recorded estimate" in out
     rc, s, _ = run_json(capsys, str(bag), "--out", str(tmp_path / "o2"), "--initial-state", "bag")
     assert rc == 0

@@ -114,8 +114,8 @@ def test_fresh_replay_says_how_far_it_is_from_the_robot_and_bag_state_reproduces
     assert dec["topic"] == RECORDED_DECISION_TOPIC
     assert (dec["recorded"], dec["compared"]) == (20, 20)
     assert dec["agreement_pct"] < 100.0
-    assert dec["first_disagreement"] == {"frame": 0, "stamp": pytest.approx(1700000000.0), "recorded": "goStraight",
-                                         "replayed": "goCloser"}
+    assert dec["first_disagreement"] == {"frame": 0, "stamp": pytest.approx(1700000000.0), "time_s": 0.0,
+                                         "recorded": "goStraight", "replayed": "goCloser"}
     assert s["initial_state"]["used"] == "fresh"
     assert s["initial_state"]["recorded_estimate"]["distance_m"] == pytest.approx(0.6, abs=0.01)
     assert any("fresh filter, although the bag holds the robot's recorded estimate" in w for w in s["warnings"])

@@ -118,6 +118,7 @@ class Recording:
 class Disagreement:
     frame: int  # the replayed frame's index in the bag
     stamp_s: float
+    time_s: float  # seconds after the first replayed frame
     recorded: str
     replayed: str
 
@@ -141,7 +142,7 @@ class Agreement:
         d = self.first_disagreement
         return {"topic": self.topic, "recorded": self.recorded, "compared": self.compared, "agree": self.agree,
                 "agreement_pct": self.agreement_pct,
-                "first_disagreement": None if d is None else {"frame": d.frame, "stamp": d.stamp_s,
+                "first_disagreement": None if d is None else {"frame": d.frame, "stamp": d.stamp_s, "time_s": d.time_s,
                                                               "recorded": d.recorded, "replayed": d.replayed}}
 
     def line(self) -> str:
@@ -153,8 +154,8 @@ class Agreement:
                 f"{self.compared} frames, {self.topic})")
         d = self.first_disagreement
         if d is not None:
-            text += (f"; first disagreement at frame {d.frame} (stamp {d.stamp_s:.3f} s): recorded {d.recorded}, "
-                     f"replayed {d.replayed}")
+            text += (f"; first disagreement at {d.time_s:.3f} s (frame {d.frame}, stamp {d.stamp_s:.3f} s): "
+                     f"recorded {d.recorded}, replayed {d.replayed}")
         return text
 
 
@@ -296,7 +297,10 @@ def _agreement(what: str, topic: str, recorded: int, pairs: list[tuple[int, str,
     pairs.sort(key=lambda p: p[0])
     agree = sum(1 for _, r, p in pairs if r == p)
     first = next(((i, r, p) for i, r, p in pairs if r != p), None)
-    dis = None if first is None else Disagreement(frames[first[0]].index, frames[first[0]].stamp_s, first[1], first[2])
+    if first is None:
+        return Agreement(what, topic, recorded, len(pairs), agree, None)
+    f = frames[first[0]]
+    dis = Disagreement(f.index, f.stamp_s, f.stamp_s - frames[0].stamp_s, first[1], first[2])
     return Agreement(what, topic, recorded, len(pairs), agree, dis)
 
 
