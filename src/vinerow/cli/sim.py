@@ -37,7 +37,7 @@ it beside the chosen chain on the same world and seed and prints both columns.""
 # `vinerow sim --help` lists these without importing the simulator (tests/cli/test_cli_sim.py checks them
 # against vinerow.sim.scenarios.SCENARIOS).
 SCENARIO_NAMES = ("default", "straight", "curved", "gaps", "noisy", "dropouts", "sun", "block", "block_gaps",
-                  "endurance", "endurance_clean", "soft", "soft-sand")
+                  "endurance", "endurance_clean", "soft", "soft-sand", "random")
 BASELINE = ("thesis", "thesis")  # controller, filter: the thesis's own chain
 
 EPILOG = """\

@@ -138,6 +138,16 @@ def _register_soil_scenarios() -> None:
 _register_soil_scenarios()
 
 
+def _random_world(seed: int) -> WorldSpec:
+    from vinerow.sim.family import draw_vineyard  # issue 14: the world family (docs/world-format.md)
+
+    return draw_vineyard(seed)
+
+
+SCENARIOS["random"] = Scenario("random", "a vineyard drawn from the world family (vinerow.sim.family) by the seed: "
+                               "follow row 0's left face", _random_world, controller="tracking", filter="cv")
+
+
 def get_scenario(name: str) -> Scenario:
     try:
         return SCENARIOS[name]
