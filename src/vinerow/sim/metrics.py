@@ -205,7 +205,11 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
     ``p0 + entry_m``, where ``p0`` is the smallest such progress (0 when the
     robot reached the side at its start; a side entered 2 m late is judged
     over its metre 2-3, not skipped).  NaN if the robot was never next to
-    the side.  ``row_end_error_m`` is NaN here; :func:`mark_row_ends` fills it.
+    the side.  ``entry_error_m`` is the signed lateral error (positive: too
+    far from the face) at the side's entry: the first frame on that side
+    (phases ``enter`` / ``follow``) whose closest face point is inside the
+    face, i.e. where base_link first comes beside the face after the turn;
+    NaN if never.  ``row_end_error_m`` is NaN here; :func:`mark_row_ends` fills it.
     """
     check_positive(entry_m, "entry_m", error=InputError)
     check_positive(tolerance_m, "tolerance_m", error=InputError)
@@ -236,7 +240,8 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
         if not sel.any():
             out.append({"name": face.name, "coverage": 0.0, "lateral_error_rms_m": math.nan,
                         "lateral_error_max_m": math.nan, "time_s": 0.0, "row_end_error_m": math.nan,
-                        "entry_lateral_error_m": math.nan, "false_row_end": False, "row_end_located": False})
+                        "entry_lateral_error_m": math.nan, "false_row_end": False, "row_end_located": False,
+                        "entry_error_m": math.nan})
             continue
         err = face_errors(face, x[sel], y[sel], yaw[sel], distance_m, fwd)
         ok = err.inside & (np.abs(err.lateral_m) <= tolerance_m)
@@ -261,8 +266,64 @@ def row_side_metrics(faces: Sequence[Face], forward: Sequence[bool], distance_m:
             "entry_lateral_error_m": entry,
             "false_row_end": False,
             "row_end_located": False,
+            "entry_error_m": float(err.lateral_m[inside][0]) if inside.any() else math.nan,
         })
     return out, lat, head
+
+
+def _block_ends(centerlines: Sequence[FloatArray]) -> list[tuple[FloatArray, FloatArray]]:
+    """Per end of the block, the row end points and the unit direction pointing out of the rows there.
+
+    Each row is oriented like row 0 (a row drawn the other way round has its ends swapped), so the "start" ends of
+    all rows form one end of the block and their "end" ends the other.
+    """
+    lines = [np.asarray(c, dtype=np.float64) for c in centerlines]
+    if not lines or any(ln.ndim != 2 or ln.shape[1] != 2 or len(ln) < 2 for ln in lines):
+        raise InputError("headland_excursion_m: every centreline must be at least two [x, y] points")
+    along = lines[0][-1] - lines[0][0]
+    starts, ends, out_start, out_end = [], [], np.zeros(2), np.zeros(2)
+    for ln in lines:
+        if float(np.dot(ln[-1] - ln[0], along)) < 0:
+            ln = ln[::-1]
+        starts.append(ln[0])
+        ends.append(ln[-1])
+        for acc, p, q in ((out_start, ln[0], ln[1]), (out_end, ln[-1], ln[-2])):
+            d = p - q
+            acc += d / max(float(np.hypot(d[0], d[1])), 1e-12)
+    return [(np.asarray(pts), out / max(float(np.hypot(out[0], out[1])), 1e-12))
+            for pts, out in ((starts, out_start), (ends, out_end))]
+
+
+def headland_excursion_m(centerlines: Sequence[FloatArray], headland_m: float, x: FloatArray, y: FloatArray,
+                         yaw: FloatArray, footprint_m: tuple[float, float]) -> float:
+    """How far the robot's footprint went beyond the headland at the row ends, at most over the run; 0 if never.
+
+    At each end of the block the headland is the half-plane up to a line across the rows ``headland_m`` beyond
+    the row end that reaches farthest out (the field's edge), perpendicular to the rows' mean direction out of
+    the block there (each row's last segment).  The excursion of a frame is the largest distance of a corner of
+    the footprint rectangle (``footprint_m`` = (length, width), centred on base_link, along its yaw) past that
+    line; the result is the largest over the frames and both ends.  Only the row ends are checked, not the
+    ground beside the outer rows.
+    """
+    check_positive(headland_m, "headland_m", error=InputError, allow_zero=True)
+    length, width = (check_positive(v, "footprint_m", error=InputError) for v in footprint_m)
+    x, y, yaw = (np.asarray(v, dtype=np.float64) for v in (x, y, yaw))
+    if not len(x) == len(y) == len(yaw):
+        raise InputError(f"headland_excursion_m: x, y and yaw must have the same length, got {len(x)}, {len(y)}, "
+                         f"{len(yaw)}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(yaw))):
+        raise InputError("headland_excursion_m: the trajectory (x, y, yaw) must be finite")
+    if not len(x):
+        return 0.0
+    c, s = np.cos(yaw), np.sin(yaw)
+    worst = 0.0
+    for pts, out in _block_ends(centerlines):
+        edge = float(np.max(pts @ out)) + headland_m
+        centre = x * out[0] + y * out[1]
+        # the corner farthest along ``out``: |half length * (heading . out)| + |half width * (left . out)|
+        reach = 0.5 * length * np.abs(c * out[0] + s * out[1]) + 0.5 * width * np.abs(-s * out[0] + c * out[1])
+        worst = max(worst, float(np.max(centre + reach)) - edge)
+    return worst
 
 
 def mark_row_ends(per_side: Sequence[dict[str, Any]], end_errors_m: dict[int, float],

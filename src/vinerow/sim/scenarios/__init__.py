@@ -291,3 +291,9 @@ def _mission_metrics(result: SimResult, world: World, pipeline: RowPipeline) -> 
     result.metrics.update(filter_errors(result.t, result.measured_distance_m, result.filtered_distance_m,
                                         result.filtered_heading_deg, true_m, np.degrees(head), beside))
     result.metrics["followed_face"] = "all row sides"
+    # issue 14: the footprint against the headland beyond the row ends (truth; the per-side entry_error_m comes
+    # with row_side_metrics)
+    from vinerow.sim.metrics import headland_excursion_m
+
+    result.metrics["headland_excursion_m"] = headland_excursion_m(
+        world.centerlines, world.spec.headland_m, result.x, result.y, result.yaw, LoopConfig().footprint_m)
