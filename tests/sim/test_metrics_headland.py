@@ -122,3 +122,23 @@ def test_entry_error_skips_the_turn_and_is_nan_without_the_side(world: World) ->
     phase = ["turn" if xi < 1.0 else "follow" for xi in x]
     assert _entry(world, x, off, phase) == pytest.approx(0.01, abs=1e-9)
     assert math.isnan(_entry(world, x, off, ["turn"] * len(x)))
+
+
+# --- in a block run ------------------------------------------------------------------------------
+
+
+def test_a_block_run_reports_the_headland_excursion_and_each_sides_entry_error() -> None:
+    from vinerow.sim.camera import CameraConfig
+    from vinerow.sim.scenarios import run_scenario
+
+    w = World.from_spec(block_spec(seed=5, rows=2, length_m=6.0))
+    res = run_scenario("block", world=w, max_time_s=60.0, camera=CameraConfig(width_px=320, height_px=240))
+    m = res.metrics
+    expected = headland_excursion_m(w.centerlines, w.spec.headland_m, res.x, res.y, res.yaw, LoopConfig().footprint_m)
+    assert m["headland_excursion_m"] == expected
+    # today's 2wd bulb turn, started about 1 m into the 6 m headland, grazes its edge (a few cm here)
+    assert 0.0 <= m["headland_excursion_m"] < 0.5
+    first, second = m["row_sides"][:2]
+    assert abs(first["entry_error_m"]) < 0.02  # the run starts on the first side's line
+    assert math.isfinite(second["entry_error_m"])  # reached after the turn
+    assert abs(second["entry_error_m"]) <= second["entry_lateral_error_m"] + 1e-12
