@@ -211,3 +211,11 @@ def test_the_chosen_footprint_never_crosses_the_headland_line(start_in: float, g
                            Headland(0.0, 0.0, 0.0, width))
         assert same.name == m.name
         assert same.time_s == pytest.approx(m.time_s, rel=1e-6)
+
+
+def test_following_in_4wd_makes_the_4wd_turn_free_of_mode_changes() -> None:
+    start, goal = _u_turn(0.9, start_in=0.2, goal_in=0.2)  # lead-in and lead-out, driven in the rows' mode
+    m = plan_turn("4wd", start, goal, _headland(6.0), mode=SteeringMode.FOUR_WD)
+    assert {s.mode for s in m.segments} == {SteeringMode.FOUR_WD}
+    assert m.mode_changes == 0
+    assert plan_turn("2wd", start, goal, _headland(6.0), mode=SteeringMode.FOUR_WD).mode_changes == 2

@@ -44,7 +44,7 @@ Example (the mission's turn at a row end, 1 m into a 4 m headland, into the same
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -331,6 +331,9 @@ def plan_turn(name: str, start: Pose2D, goal: Pose2D, headland: Headland, mode: 
         first, middle, last = _spin_crab(start, goal, headland, config)
     else:
         first, middle, last = _spin_drive_spin(start, goal, headland, config)
+    # straight pieces are driven in the mode the rows are followed in (no mode change of their own)
+    first, middle, last = ([replace(g, mode=mode) if g.path is not None and g.path.word == "S" else g for g in part]
+                           for part in (first, middle, last))
     segments = first + middle + last
     step = config.step_m
     every = footprint_corners(np.concatenate([s.poses(step) for s in segments]), config.footprint)

@@ -13,10 +13,12 @@ The block is drawn in its own frame (``u`` along the rows, ``v`` across, row 0 a
 * spacing: ``v_{r+1}(u) - v_r(u) = spacing_m + e_r(u)`` with ``e_r`` linear along the block between two values
   drawn in ``[-irregularity_m, irregularity_m]`` (non-parallel rows; every local spacing within the irregularity
   of the nominal one);
-* shape: every row is the same lateral curve ``f(u) = a sin(k pi (u - u_0) / W)`` over the block's extent ``W``
-  (``k`` 1: a bend, 2 or 3: S-bends) plus its own linear offset, so a row's lateral distance from its chord is at
-  most ``|a|`` for ``k = 1`` and ``2 |a|`` otherwise: ``|a|`` is drawn so that it is within ``bend_m`` and the
-  curvature ``|a| (k pi / W)^2`` within ``1 / min_radius_m``;
+* shape: every row follows the same lateral curve ``f(u) = a sin(k pi (u - u_0) / W)`` over the block's extent
+  ``W`` (``k`` 1: a bend, 2 or 3: S-bends).  A *bent* block (``1 - curved_fraction`` of them) shifts the rows
+  across the block (along v), so a row's lateral distance from its chord is at most ``|a|`` for ``k = 1`` and
+  ``2 |a|`` otherwise: ``|a|`` is drawn so that it is within ``bend_m`` and the curvature ``|a| (k pi / W)^2``
+  within ``1 / min_radius_m``.  A *curved* block offsets the rows along the curve's normal, and the curve's radius
+  is ``min_radius_m`` to 3 times that plus the block's width, so every row's radius is at least ``min_radius_m``;
 * gaps of missing vines: a count per row in ``gaps_per_row``, each ``gap_m`` long, at least ``gap_clear_m`` from
   the row ends and from each other (fewer if the row is too short for them);
 * canopy: ``thickness_m`` and ``bottom_m`` ranges drawn inside their family ranges, ``porosity`` uniform;
