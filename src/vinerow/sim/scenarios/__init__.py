@@ -138,6 +138,16 @@ def _register_soil_scenarios() -> None:
 _register_soil_scenarios()
 
 
+def _random_world(seed: int) -> WorldSpec:
+    from vinerow.sim.family import draw_vineyard  # issue 14: the world family (docs/world-format.md)
+
+    return draw_vineyard(seed)
+
+
+SCENARIOS["random"] = Scenario("random", "a vineyard drawn from the world family (vinerow.sim.family) by the seed: "
+                               "follow row 0's left face", _random_world, controller="tracking", filter="cv")
+
+
 def get_scenario(name: str) -> Scenario:
     try:
         return SCENARIOS[name]
@@ -281,3 +291,9 @@ def _mission_metrics(result: SimResult, world: World, pipeline: RowPipeline) -> 
     result.metrics.update(filter_errors(result.t, result.measured_distance_m, result.filtered_distance_m,
                                         result.filtered_heading_deg, true_m, np.degrees(head), beside))
     result.metrics["followed_face"] = "all row sides"
+    # issue 14: the footprint against the headland beyond the row ends (truth; the per-side entry_error_m comes
+    # with row_side_metrics)
+    from vinerow.sim.metrics import headland_excursion_m
+
+    result.metrics["headland_excursion_m"] = headland_excursion_m(
+        world.centerlines, world.spec.headland_m, result.x, result.y, result.yaw, LoopConfig().footprint_m)
