@@ -180,7 +180,7 @@ def start_robot_state_publisher(start_node: Any) -> None:
 
     rsp = robot_state_publisher_path()
     assert rsp is not None, "robot_state_publisher missing: apt-get install ros-robot-state-publisher"
-    rosgraph.Master("/pytest").setParam("/robot_description", robot_urdf())
+    rosgraph.Master("/pytest").setParam("/robot_description", robot_urdf(camera_chain=True))  # no driver here
     start_node(cmd=[rsp])
 
 
@@ -433,7 +433,7 @@ def test_ros_up_starts_the_pipeline_and_stops_it(ros_node: Any, roscore: str, st
     wait_until(lambda: wanted <= node_names(), 40, f"{wanted} to come up")
     code, _, urdf = master.getParam("/pytest", "/robot_description")
     assert code == 1
-    assert "LatCam_depth_optical_frame" in urdf
+    assert "LatCam_link" in urdf  # the mount; the optical chain is the RealSense driver's
     proc.send_signal(signal.SIGINT)
     proc.wait(20)
     # every child went with it: their XML-RPC servers are gone

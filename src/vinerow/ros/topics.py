@@ -21,4 +21,5 @@ STATE = "/robo_explorer/state"  # B.5 line 170, B.6 line 177: the steering mode
 ENCODERS = "/robo_explorer/enc"  # B.6 line 178
 ODOM = "/robo_explorer/odom"  # B.6 line 175
 SCAN = "/m2wr/laser/scan"  # B.1: the simulated 2D laser
+RECORD_CLOUD = "/vinerow/record/points"  # vinerow: the decimated cloud the record toggle stores (ros/recorder.py)
 GROUND_TRUTH = "/sim/ground_truth"  # the simulator's true pose (map frame), never used by the robot's nodes

@@ -1,26 +1,45 @@
 """URDF of the thesis robot, generated from :class:`RobotGeometry` and :class:`CameraMount`.
 
-The camera-to-base transform has one source: the :class:`CameraMount`.  This
-module writes it into the URDF (a fixed joint ``base_link ->
-LatCam_depth_optical_frame``); Debian's ``robot_state_publisher`` publishes
-it on ``/tf_static``; the motion-control node looks it up in tf2, as the
-thesis node did (B.4 line 184).  ``urdf/vinerow.urdf`` is this generator's
-output for the defaults (``vinerow ros urdf`` prints it for other values).
+The camera-to-base transform has one source: the :class:`CameraMount` (the
+pose of ``LatCam_depth_optical_frame`` in ``base_link``).  This module writes
+it into the URDF the way the RealSense ROS driver expects: a fixed joint
+``camera_mount`` ``base_link -> LatCam_link`` (the camera body, x out of the
+lens, y left, z up), and, only with ``camera_chain=True`` (no driver running:
+simulation, replay), the chain ``realsense2_camera`` itself publishes,
+``LatCam_link -> LatCam_depth_frame`` (identity: the D435's depth sensor is the
+body's origin) ``-> LatCam_depth_optical_frame`` (rpy -pi/2, 0, -pi/2).  Either
+way the optical frame ends up at the mount.  Debian's ``robot_state_publisher``
+publishes the fixed joints on ``/tf_static``; the motion-control node looks the
+optical frame up in tf2, as the thesis node did (B.4 line 184).
+``urdf/vinerow.urdf`` is this generator's output for the defaults (driver
+mode) and ``urdf/vinerow_camera_chain.urdf`` with the chain (``vinerow ros urdf
+[--camera-chain]`` prints them for other values).
 
-``base_link`` is the centre of the four wheel contact points, raised to the
-axle height (REP 103 axes: x forward, y left, z up).  Wheels are fixed
-joints so that RViz shows them without a joint_state_publisher.
+Frames (REP 103 axes: x forward, y left, z up; REP 105 names): ``base_link`` is
+the centre of the four wheel contact points, fixed to the chassis, the point the
+kinematics, the odometry, the simulator and :class:`CameraMount` use (the camera
+is 0.7 m above it); ``base_footprint`` is its projection on the ground, which on
+flat ground is the same point (a fixed identity joint below base_link, so that
+``odom -> base_link`` stays the one parent of base_link).  Wheels are fixed
+joints at axle height so that RViz shows them without a joint_state_publisher.
 """
 
 from __future__ import annotations
 
+import warnings
 from xml.sax.saxutils import quoteattr
 
 from scipy.spatial.transform import Rotation
 
 from vinerow.config import CameraMount, RobotGeometry
+from vinerow.errors import ConfigError
 
 WHEELS = ("front_left", "front_right", "rear_left", "rear_right")
+OPTICAL_SUFFIX = "_depth_optical_frame"
+# realsense2_camera: depth optical frame in the depth frame, x right, y down, z out of the lens (quaternion x, y, z, w)
+OPTICAL_IN_LINK_XYZW = (-0.5, 0.5, -0.5, 0.5)
+OPTICAL_IN_LINK_RPY = (-1.5707963267948966, 0.0, -1.5707963267948966)
+FOOTPRINT_FRAME = "base_footprint"
 
 
 def _f(v: float) -> str:
@@ -31,17 +50,43 @@ def _origin(xyz: tuple[float, float, float], rpy: tuple[float, float, float] = (
     return f'<origin xyz="{" ".join(_f(v) for v in xyz)}" rpy="{" ".join(_f(v) for v in rpy)}"/>'
 
 
-def mount_rpy(mount: CameraMount) -> tuple[float, float, float]:
-    """URDF roll-pitch-yaw (fixed axes x, y, z) of the mount quaternion."""
-    r, p, y = Rotation.from_quat(mount.quaternion_xyzw).as_euler("xyz")
+def camera_frames(mount: CameraMount) -> tuple[str, str, str]:
+    """``(LatCam_link, LatCam_depth_frame, LatCam_depth_optical_frame)``: realsense2_camera's names for the mount."""
+    optical = mount.camera_frame
+    if not optical.endswith(OPTICAL_SUFFIX) or optical == OPTICAL_SUFFIX:
+        raise ConfigError(f"camera frame {optical!r} is not a RealSense depth optical frame (<camera>{OPTICAL_SUFFIX})")
+    prefix = optical[: -len(OPTICAL_SUFFIX)]
+    return f"{prefix}_link", f"{prefix}_depth_frame", optical
+
+
+def _rpy(rot: Rotation) -> tuple[float, float, float]:
+    with warnings.catch_warnings():  # at +-90 deg pitch scipy warns of gimbal lock; the angles still give `rot`
+        warnings.simplefilter("ignore", UserWarning)
+        r, p, y = rot.as_euler("xyz")
     return float(r), float(p), float(y)
 
 
+def mount_rpy(mount: CameraMount) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw (fixed axes x, y, z) of the mount quaternion (the optical frame in base_link)."""
+    return _rpy(Rotation.from_quat(mount.quaternion_xyzw))
+
+
+def link_rpy(mount: CameraMount) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw of ``LatCam_link`` in base_link: the mount rotation without the driver's optical turn."""
+    return _rpy(Rotation.from_quat(mount.quaternion_xyzw) * Rotation.from_quat(OPTICAL_IN_LINK_XYZW).inv())
+
+
+def _fixed_joint(name: str, parent: str, child: str, origin: str) -> list[str]:
+    return [f"  <joint name={quoteattr(name)} type=\"fixed\">", f"    <parent link={quoteattr(parent)}/>",
+            f"    <child link={quoteattr(child)}/>", f"    {origin}", "  </joint>"]
+
+
 def robot_urdf(geometry: RobotGeometry | None = None, mount: CameraMount | None = None,
-               name: str = "robo_explorer") -> str:
-    """The URDF text of the robot with the camera at ``mount``."""
+               name: str = "robo_explorer", camera_chain: bool = False) -> str:
+    """The URDF text of the robot with the camera at ``mount``; ``camera_chain``: also the driver's optical chain."""
     g = geometry if geometry is not None else RobotGeometry()
     m = mount if mount is not None else CameraMount()
+    link, depth, optical = camera_frames(m)
     half_l, half_t, r = g.wheelbase_m / 2.0, g.track_m / 2.0, g.wheel_radius_m
     body = (g.wheelbase_m + 2 * r, g.track_m - g.wheel_width_m - 0.02, 0.25)
     lines = [
@@ -53,11 +98,13 @@ def robot_urdf(geometry: RobotGeometry | None = None, mount: CameraMount | None 
         '  <material name="camera"><color rgba="0.7 0.7 0.7 1"/></material>',
         f"  <link name={quoteattr(m.base_frame)}>",
         "    <visual>",
-        f"      {_origin((0.0, 0.0, body[2] / 2.0))}",
+        f"      {_origin((0.0, 0.0, r + body[2] / 2.0))}",
         f'      <geometry><box size="{" ".join(_f(v) for v in body)}"/></geometry>',
         '      <material name="body"/>',
         "    </visual>",
         "  </link>",
+        f"  <link name={quoteattr(FOOTPRINT_FRAME)}/>",
+        *_fixed_joint("base_footprint_joint", m.base_frame, FOOTPRINT_FRAME, _origin((0.0, 0.0, 0.0))),
     ]
     for wheel in WHEELS:
         x = half_l if wheel.startswith("front") else -half_l
@@ -70,26 +117,24 @@ def robot_urdf(geometry: RobotGeometry | None = None, mount: CameraMount | None 
             '      <material name="wheel"/>',
             "    </visual>",
             "  </link>",
-            f'  <joint name="{wheel}_wheel_joint" type="fixed">',
-            f"    <parent link={quoteattr(m.base_frame)}/>",
-            f'    <child link="{wheel}_wheel"/>',
-            f"    {_origin((x, y, 0.0))}",
-            "  </joint>",
+            *_fixed_joint(f"{wheel}_wheel_joint", m.base_frame, f"{wheel}_wheel", _origin((x, y, r))),
         ]
     lines += [
-        f"  <link name={quoteattr(m.camera_frame)}>",
+        f"  <link name={quoteattr(link)}>",
         "    <visual>",
-        f"      {_origin((0.0, 0.0, -0.01))}",
-        '      <geometry><box size="0.09 0.025 0.025"/></geometry>',
+        f"      {_origin((-0.01, 0.0, 0.0))}",
+        '      <geometry><box size="0.025 0.09 0.025"/></geometry>',
         '      <material name="camera"/>',
         "    </visual>",
         "  </link>",
-        '  <joint name="camera_mount" type="fixed">',
-        f"    <parent link={quoteattr(m.base_frame)}/>",
-        f"    <child link={quoteattr(m.camera_frame)}/>",
-        f"    {_origin(tuple(m.translation_m), mount_rpy(m))}",  # type: ignore[arg-type]
-        "  </joint>",
-        "</robot>",
-        "",
+        *_fixed_joint("camera_mount", m.base_frame, link, _origin(tuple(m.translation_m), link_rpy(m))),  # type: ignore[arg-type]
     ]
+    if camera_chain:
+        lines += [
+            f"  <link name={quoteattr(depth)}/>",
+            *_fixed_joint("camera_depth_joint", link, depth, _origin((0.0, 0.0, 0.0))),
+            f"  <link name={quoteattr(optical)}/>",
+            *_fixed_joint("camera_depth_optical_joint", depth, optical, _origin((0.0, 0.0, 0.0), OPTICAL_IN_LINK_RPY)),
+        ]
+    lines += ["</robot>", ""]
     return "\n".join(lines)

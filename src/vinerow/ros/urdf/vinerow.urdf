@@ -6,11 +6,17 @@
   <material name="camera"><color rgba="0.7 0.7 0.7 1"/></material>
   <link name="base_link">
     <visual>
-      <origin xyz="0 0 0.125" rpy="0 0 0"/>
+      <origin xyz="0 0 0.255" rpy="0 0 0"/>
       <geometry><box size="1.01 0.48 0.25"/></geometry>
       <material name="body"/>
     </visual>
   </link>
+  <link name="base_footprint"/>
+  <joint name="base_footprint_joint" type="fixed">
+    <parent link="base_link"/>
+    <child link="base_footprint"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+  </joint>
   <link name="front_left_wheel">
     <visual>
       <origin xyz="0 0 0" rpy="1.570796327 0 0"/>
@@ -21,7 +27,7 @@
   <joint name="front_left_wheel_joint" type="fixed">
     <parent link="base_link"/>
     <child link="front_left_wheel"/>
-    <origin xyz="0.375 0.29 0" rpy="0 0 0"/>
+    <origin xyz="0.375 0.29 0.13" rpy="0 0 0"/>
   </joint>
   <link name="front_right_wheel">
     <visual>
@@ -33,7 +39,7 @@
   <joint name="front_right_wheel_joint" type="fixed">
     <parent link="base_link"/>
     <child link="front_right_wheel"/>
-    <origin xyz="0.375 -0.29 0" rpy="0 0 0"/>
+    <origin xyz="0.375 -0.29 0.13" rpy="0 0 0"/>
   </joint>
   <link name="rear_left_wheel">
     <visual>
@@ -45,7 +51,7 @@
   <joint name="rear_left_wheel_joint" type="fixed">
     <parent link="base_link"/>
     <child link="rear_left_wheel"/>
-    <origin xyz="-0.375 0.29 0" rpy="0 0 0"/>
+    <origin xyz="-0.375 0.29 0.13" rpy="0 0 0"/>
   </joint>
   <link name="rear_right_wheel">
     <visual>
@@ -57,18 +63,18 @@
   <joint name="rear_right_wheel_joint" type="fixed">
     <parent link="base_link"/>
     <child link="rear_right_wheel"/>
-    <origin xyz="-0.375 -0.29 0" rpy="0 0 0"/>
+    <origin xyz="-0.375 -0.29 0.13" rpy="0 0 0"/>
   </joint>
-  <link name="LatCam_depth_optical_frame">
+  <link name="LatCam_link">
     <visual>
-      <origin xyz="0 0 -0.01" rpy="0 0 0"/>
-      <geometry><box size="0.09 0.025 0.025"/></geometry>
+      <origin xyz="-0.01 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.025 0.09 0.025"/></geometry>
       <material name="camera"/>
     </visual>
   </link>
   <joint name="camera_mount" type="fixed">
     <parent link="base_link"/>
-    <child link="LatCam_depth_optical_frame"/>
-    <origin xyz="0 -0.29 0.7" rpy="-1.570796327 0 -3.141592654"/>
+    <child link="LatCam_link"/>
+    <origin xyz="0 -0.29 0.7" rpy="0 0 -1.570796327"/>
   </joint>
 </robot>
