@@ -31,6 +31,18 @@ def node_names(uri: str) -> set[str]:
     return {n for _, nodes in pubs + subs for n in nodes}
 
 
+def node_alive(uri: str, name: str) -> bool:
+    """``name`` is registered and its XML-RPC server answers (a killed node stays registered)."""
+    code, _, node_uri = xmlrpc.client.ServerProxy(uri).lookupNode("/pytest", name)
+    if code != 1:
+        return False
+    try:
+        xmlrpc.client.ServerProxy(node_uri).getPid("/pytest")
+    except OSError:
+        return False
+    return True
+
+
 def subscribers(uri: str, topic: str) -> list[str]:
     _, _, (_pubs, subs, _srv) = xmlrpc.client.ServerProxy(uri).getSystemState("/pytest")
     return next((nodes for t, nodes in subs if t == topic), [])
