@@ -45,7 +45,7 @@ examples:
   vinerow ros plane _threshold:=0.02 /LatCam/depth/color/points:=/camera/depth/points
   vinerow sim --ros --scenario straight            # the simulated robot on the same topics
 
-Every node except urdf first checks that the ROS master answers (ROS_MASTER_URI, or __master:=URI)
+Every command except urdf, env and launch-file first checks that the ROS master answers (ROS_MASTER_URI, or __master:=URI)
 and says so in one line if it does not.  Ctrl-C stops the node.
 
 up: one line per started and stopped process, their output prefixed with [node name]; SIGINT, SIGTERM
@@ -65,7 +65,9 @@ def register(subparsers: Any) -> None:
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("node", nargs="?", choices=(*NODES, *TOOLS), help="what to run")
     p.add_argument("ros_args", nargs=argparse.REMAINDER,
-                   help="ROS remappings and private parameters (a:=b, _threshold:=0.02); for 'up': node names")
+                   help="ROS remappings and private parameters (a:=b, _threshold:=0.02); for 'up': its options "
+                        "(--respawn, --camera-chain, --no-camera-chain, --record-max-mb MB), node names, remappings; "
+                        "for 'urdf': --camera-chain; for 'env': --cache DIR")
     p.set_defaults(func=run)
 
 
