@@ -45,8 +45,8 @@ examples:
   vinerow ros plane _threshold:=0.02 /LatCam/depth/color/points:=/camera/depth/points
   vinerow sim --ros --scenario straight            # the simulated robot on the same topics
 
-Every command except urdf, env and launch-file first checks that the ROS master answers (ROS_MASTER_URI, or __master:=URI)
-and says so in one line if it does not.  Ctrl-C stops the node.
+Every command except urdf, env and launch-file first checks that the ROS master answers
+(ROS_MASTER_URI, or __master:=URI) and says so in one line if it does not.  Ctrl-C stops the node.
 
 up: one line per started and stopped process, their output prefixed with [node name]; SIGINT, SIGTERM
 and SIGHUP stop every child within 2 s (SIGINT, SIGKILL after 1.5 s), the control joy node publishing
