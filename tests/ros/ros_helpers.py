@@ -192,6 +192,21 @@ class Driver:
         self.cpub.unregister()
 
 
+def cloud_msg(rospy: Any, points: np.ndarray, frame_id: str = "LatCam_depth_optical_frame") -> Any:
+    """A PointCloud2 of an (h, w, 3) float32 array, stamped now."""
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    from vinerow.io.pointcloud import encode_xyz
+
+    enc = encode_xyz(points)
+    m = PointCloud2()
+    m.header.stamp, m.header.frame_id = rospy.Time.now(), frame_id
+    m.height, m.width = enc.height, enc.width
+    m.fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=1) for f in enc.fields]
+    m.is_bigendian, m.point_step, m.row_step, m.data, m.is_dense = False, 12, enc.row_step, enc.data, False
+    return m
+
+
 def zero(t: Any) -> bool:
     return bool(t.linear.x == 0.0 and t.linear.y == 0.0 and t.angular.z == 0.0)
 

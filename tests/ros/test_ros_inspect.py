@@ -16,7 +16,7 @@ import pytest
 
 pytest.importorskip("rospy", reason="the ROS 1 node tests need rospy (Debian python3-rospy; scripts/install.sh --ros)")
 
-from ros_helpers import UpProcess, wait_until
+from ros_helpers import UpProcess, cloud_msg, wait_until
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
 
@@ -47,22 +47,14 @@ def test_env_builds_a_package_rosmsg_reads_without_a_master(tmp_path: Path) -> N
 
 
 def _publish_clouds(rospy: Any, stop: threading.Event) -> None:
-    from sensor_msgs.msg import PointCloud2, PointField
-
-    from vinerow.io.pointcloud import encode_xyz
+    from sensor_msgs.msg import PointCloud2
 
     pub = rospy.Publisher("/LatCam/depth/color/points", PointCloud2, queue_size=2)
     rng = np.random.default_rng(3)
     x, y = np.meshgrid(np.linspace(-0.35, 0.35, 160), np.linspace(-0.5, 0.25, 120))
     while not stop.is_set():
         pts = np.stack([x, y, 0.6 + 0.1 * x + rng.normal(0, 0.002, x.shape)], axis=-1).astype(np.float32)
-        enc = encode_xyz(pts)
-        m = PointCloud2()
-        m.header.stamp, m.header.frame_id = rospy.Time.now(), "LatCam_depth_optical_frame"
-        m.height, m.width = enc.height, enc.width
-        m.fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=1) for f in enc.fields]
-        m.is_bigendian, m.point_step, m.row_step, m.data, m.is_dense = False, 12, enc.row_step, enc.data, False
-        pub.publish(m)
+        pub.publish(cloud_msg(rospy, pts))
         time.sleep(0.1)
     pub.unregister()
 

@@ -75,11 +75,10 @@ def test_recorder_command_lz4_split_and_bad_settings(tmp_path: Path, monkeypatch
 def test_record_toggle_decimates_compresses_splits_stops_at_budget_and_replays(
         ros_node: Any, roscore: str, start_node: Any, tmp_path: Path) -> None:
     pytest.importorskip("rospy")
-    from ros_helpers import Collector, Driver, wait_until
-    from sensor_msgs.msg import PointCloud2, PointField
+    from ros_helpers import Collector, Driver, cloud_msg, wait_until
+    from sensor_msgs.msg import PointCloud2
     from std_msgs.msg import String
 
-    from vinerow.io.pointcloud import encode_xyz
     from vinerow.io.replay import replay_bag
     from vinerow.ros.topics import RECORD_CLOUD
 
@@ -99,15 +98,10 @@ def test_record_toggle_decimates_compresses_splits_stops_at_budget_and_replays(
         while not stop.is_set():
             pts = np.stack([x, y, D0 + SLOPE * x + rng.normal(0, 0.002, x.shape)], axis=-1).astype(np.float32)
             pts[::17, ::13] = np.nan
-            enc = encode_xyz(pts)
-            m = PointCloud2()
-            m.header.stamp, m.header.frame_id = rospy.Time.now(), "LatCam_depth_optical_frame"
-            m.height, m.width = enc.height, enc.width
-            m.fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=1) for f in enc.fields]
-            m.is_bigendian, m.point_step, m.row_step, m.data, m.is_dense = False, 12, enc.row_step, enc.data, False
+            m = cloud_msg(rospy, pts)
             pub.publish(m)
             sent[0] += 1
-            sent[1] += len(enc.data)
+            sent[1] += len(m.data)
             time.sleep(1 / 30)
 
     feeder = threading.Thread(target=feed, daemon=True)
