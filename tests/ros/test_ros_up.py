@@ -150,3 +150,55 @@ def test_up_rejects_unknown_nodes_and_options(roscore: str, tmp_path: Path) -> N
                            timeout=60)
         assert p.returncode == 2, (args, p.stderr)
         assert p.stderr.count("\n") == 1, p.stderr
+
+
+def test_killed_motion_node_robot_commands_zero_within_half_a_second(ros_node: Any, roscore: str,
+                                                                     tmp_path: Path) -> None:
+    """The real chain (clouds -> plane -> motion -> control_joy) driving; SIGKILL the motion node: zero <= 0.5 s."""
+    import threading
+
+    import numpy as np
+    from geometry_msgs.msg import Twist
+    from ros_helpers import cloud_msg
+    from sensor_msgs.msg import PointCloud2
+
+    rospy = ros_node
+    up = UpProcess(tmp_path / "up.log", "--respawn", "--camera-chain", "plane", "motion", "joy")
+    out = Collector(rospy, "/robo_explorer/cmd_vel", Twist)
+    stop = threading.Event()
+
+    def feed() -> None:  # a wall 0.31 m in front of the camera: 0.6 m from base_link, goStraight (B.4)
+        pub = rospy.Publisher("/LatCam/depth/color/points", PointCloud2, queue_size=2)
+        rng = np.random.default_rng(9)
+        x, y = np.meshgrid(np.linspace(-0.2, 0.2, 160), np.linspace(-0.3, 0.2, 120))
+        while not stop.is_set():
+            pub.publish(cloud_msg(rospy, np.stack([x, y, 0.31 + rng.normal(0, 0.001, x.shape)], -1)
+                                  .astype(np.float32)))
+            time.sleep(1 / 15)
+        pub.unregister()
+
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    drv = Driver(rospy)
+    try:
+        wait_until(lambda: {"/plane_detection", "/motion_control", "/control_joy"} <= node_names(roscore), 60,
+                   "the nodes")
+        drv.send_cmd = False  # the real motion node commands
+        drv.arm_and_drive()
+        wait_until(lambda: bool(out.take()) and out.take()[-1].linear.x == pytest.approx(60.0), 20,
+                   "the motion node's goStraight to drive the robot")
+        motion = up.started()["motion_control"]
+        t_kill = time.monotonic()
+        os.kill(motion, signal.SIGKILL)
+        wait_until(lambda: zero(out.take()[-1]), 3, "a zero command")
+        took = next(t for t, m in out.timed() if t > t_kill and zero(m)) - t_kill
+        print(f"motion node killed: zero on /robo_explorer/cmd_vel after {took:.3f} s")
+        assert took <= 0.5
+        wait_until(lambda: up.started()["motion_control"] != motion, 10, "the respawn")
+        assert f"motion_control (pid {motion}) died: killed by SIGKILL" in up.text()
+    finally:
+        stop.set()
+        feeder.join(5)
+        drv.stop()
+        out.close()
+        up.close()
