@@ -121,8 +121,10 @@ def exit_now(rc: int) -> None:
 
 
 class _ToolParser(argparse.ArgumentParser):
+    """The options of urdf, up, env and launch-file (after the node word; 'vinerow ros --help' lists them)."""
+
     def error(self, message: str) -> NoReturn:
-        raise ConfigError(f"{self.prog}: {message}")
+        raise ConfigError(f"{self.prog}: {message} (see 'vinerow ros --help')")
 
 
 def _tool_parser(name: str, flags: Sequence[str]) -> argparse.ArgumentParser:
