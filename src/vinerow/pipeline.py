@@ -36,7 +36,7 @@ from vinerow.checks import check_in_range, check_instance, check_integer
 from vinerow.config import CameraMount
 from vinerow.control.interface import ControlInputs, ControlOutput, RowController
 from vinerow.control.rows import Mission, MissionConfig
-from vinerow.control.safety import wall_danger
+from vinerow.control.safety import FrameMonitor, wall_danger
 from vinerow.control.thesis import ThesisController, ThesisControllerConfig
 from vinerow.control.tracking import TrackingConfig, TrackingController
 from vinerow.control.wallfollow import WallFollower, WallFollowerConfig
@@ -50,10 +50,12 @@ from vinerow.estimation.filters import (
 )
 from vinerow.estimation.localisation import RowAnchoring
 from vinerow.geometry import Transform, wall_from_plane
+from vinerow.perception.degenerate import check_plane_support
 from vinerow.perception.laser import region_minima
 from vinerow.perception.plane import PlaneConfig, fit_plane
 from vinerow.perception.quality import QualityConfig, plane_quality
 from vinerow.records import (
+    STOP_COMMAND,
     ControllerName,
     Decision,
     FilterName,
@@ -253,6 +255,7 @@ class RowPipeline:
         self._phase: MissionPhase | None = None
         self.filter: RowFilter | None = FILTERS.create(c.filter, c)
         self.controller: RowController = CONTROLLERS.create(c.controller, c)
+        self.frame_monitor = FrameMonitor()  # live streams only (process_cloud's received_s)
 
     def reset_filter(self) -> None:
         """Forget the filter's state only (for example when a new row side starts)."""
@@ -266,6 +269,8 @@ class RowPipeline:
         self.last_coverage = None
         try:
             plane = fit_plane(points, self.config.plane, self._rng)
+            if plane.inliers >= self.config.min_inliers:  # a degenerate cloud (a line) fits any plane through it
+                check_plane_support(points, plane, self.config.plane.threshold_m, self.config.plane.crop)
         except (InvalidCloud, PlaneNotFound) as exc:
             return None, None, f"{type(exc).__name__}: {exc}"
         wall, error = self._wall(plane, stamp_s)
@@ -299,13 +304,22 @@ class RowPipeline:
         stamp_s: float,
         pose: Pose2D | None = None,
         obstacle_ahead_m: float | None = None,
+        received_s: float | None = None,
     ) -> FrameResult:
         """A camera frame ``(H, W, 3)`` or ``(N, 3)`` in the camera optical frame -> command.
 
         ``pose`` (odometry, base_link in odom) is needed by the mission controller, used by the tracking one.
         ``obstacle_ahead_m``: free distance ahead from a forward sensor, if any (the side
         camera cannot see the robot's path); closer than the safety limit stops the robot.
+        ``received_s``: when a live frame arrived (the robot's clock); it turns on the stream checks of
+        :attr:`frame_monitor` (late, frozen, clock jumps), and a faulty frame stops the robot without reaching
+        the filter or the controller.  None (replay, tests): no stream checks.
         """
+        if received_s is not None:
+            fault = self.frame_monitor.check(points, stamp_s, received_s)
+            if fault is not None:
+                return FrameResult(stamp_s, None, None, None, STOP_COMMAND, Decision.STOP, fault[0], fault[0],
+                                   cause=fault[1])
         self._check_stamp(stamp_s)
         plane, wall, error = self.fit(points, stamp_s)
         result = self._run(plane, wall, error, float(stamp_s), pose, obstacle_ahead_m)

@@ -73,6 +73,15 @@ class StopCause(enum.StrEnum):
     SCAN_TIMEOUT = "scan_timeout"  # the laser wall follower got no scan (yet, or for too long)
     SIDE_NOT_FOUND = "side_not_found"  # the mission never saw a row side's face
     MISSION_COMPLETE = "mission_complete"  # every row side followed
+    # faults of the robot's own parts (docs/reliability.md, "Faults in the field")
+    PLANNER_TIMEOUT = "planner_timeout"  # the arbiter's dead man: no fresh planner command in auto mode
+    GAMEPAD_TIMEOUT = "gamepad_timeout"  # the arbiter's dead man: the gamepad went silent
+    CAMERA_FROZEN = "camera_frozen"  # the same camera frame again and again
+    CAMERA_LATE = "camera_late"  # frames arrive later than the limit after their stamp (late or in bursts)
+    CLOCK_JUMP = "clock_jump"  # frame stamps or the arbiter's clock jumped (backwards, or far ahead)
+    ENCODER_FAULT = "encoder_fault"  # one wheel's encoder stuck or counting backwards against the other three
+    DRIVE_FAULT = "drive_fault"  # one wheel rolls slower (failing drive) or faster (slipping) than the others
+    MODE_CHANGE_TIMEOUT = "mode_change_timeout"  # the wheels never reported the new steering mode
 
 
 class SteeringMode(enum.StrEnum):

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from support import joy
 from vinerow.config import RobotGeometry
 from vinerow.errors import ConfigError, VehicleError
-from vinerow.records import SteeringMode, VelocityCommand
+from vinerow.records import SteeringMode, StopCause, VelocityCommand
 from vinerow.vehicle.arbiter import Arbiter, ArbiterConfig, ArbiterOutput
 from vinerow.vehicle.kinematics import circ_radius_m, unit_twist
 from vinerow.vehicle.teleop import JoyMapping, JoyState
@@ -259,8 +259,8 @@ def test_estop_button() -> None:
 def test_bad_inputs() -> None:
     a = Arbiter()
     a.step(1.0)
-    with pytest.raises(VehicleError):
-        a.step(0.5)
+    assert a.step(0.5).cause is StopCause.CLOCK_JUMP  # time going backwards is a fault (latched), not an error
+    a.clear_fault()
     with pytest.raises(VehicleError):
         a.step(math.nan)
     out = a.step(2.0, joy=JoyState(2.0, (0.0,), (0,)))

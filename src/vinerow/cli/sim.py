@@ -92,6 +92,12 @@ def register(subparsers: Any) -> None:
                    help="forward speed of the controller (default: thesis 0.2, tracking 0.5)")
     p.add_argument("--max-time", type=positive_float, default=None, metavar="S",
                    help="end the run after this much simulated time (default: the scenario's)")
+    p.add_argument("--fault", action="append", default=None, metavar="KIND[@WHEEL][:START_S[:PARAM]]",
+                   help="inject a fault (repeatable): camera_stop, camera_freeze, camera_late[:S:DELAY_S], "
+                        "camera_burst[:S:PERIOD_S], encoder_stuck, encoder_backwards, drive_fail[:S:FRACTION], "
+                        "drive_slip[:S:EXTRA], mode_stuck, gamepad_unplugged, clock_jump[:S:SECONDS], none; "
+                        "wheel faults take @RL/@RR/@FR/@FL (default FL); START_S default 5 "
+                        "(docs/reliability.md, 'Faults in the field'); added to the world's own faults")
     p.add_argument("--full-frames", action="store_true",
                    help="render every pixel to full range (slower; default renders what the crop box can use)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -128,6 +134,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--baseline: the thesis chain follows one row side; {what} is a whole-block mission")
     warn_speed_above_limit("sim", args.speed)
     world = _load_world(args.world, load_world) if args.world is not None else None
+    if args.fault:
+        world = _with_faults(world, scenario, args)
     out_dir: Path | None = args.out if args.out is not None else (None if args.json else DEFAULT_OUT)
     if out_dir is not None:
         check_out_dir(out_dir)
@@ -206,6 +214,20 @@ def two_column_table(main: dict[str, Any], baseline: dict[str, Any], metrics_tab
     w0 = max(len(r[0]) for r in [head, *rows])
     w1 = max(len(r[1]) for r in [head, *rows])
     return "\n".join(f"{k:<{w0}}  {a:<{w1}}  {b}".rstrip() for k, a, b in [head, *rows])
+
+
+def _with_faults(world: Any, scenario: Any, args: argparse.Namespace) -> Any:
+    """The world (the scenario's for ``--seed`` if none was given) with the ``--fault`` faults added."""
+    from dataclasses import replace
+
+    from vinerow.sim.faults import MAX_FAULTS, parse_fault
+    from vinerow.sim.world import World
+
+    faults = tuple(parse_fault(text) for text in args.fault)
+    spec = world.spec if world is not None else scenario.world(args.seed)
+    if len(spec.faults) + len(faults) > MAX_FAULTS:
+        raise InputError(f"--fault: at most {MAX_FAULTS} faults in a run")
+    return World.from_spec(replace(spec, faults=spec.faults + faults))
 
 
 def _load_world(path: Path, load_world: Any) -> Any:

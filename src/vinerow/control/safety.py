@@ -14,6 +14,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
 from vinerow.checks import check_stamp as _check_stamp
 from vinerow.errors import ConfigError, InputError
 from vinerow.records import StopCause, WallMeasurement
@@ -156,3 +159,81 @@ class Watchdog:
             return (f"lost row: no measurement for {age:.2f} s (limit {c.measurement_timeout_s:g} s): stop",
                     StopCause.BLIND_TIMEOUT)
         return f"no measurement for {age:.2f} s, {self.blind_distance_m:.2f} m: slowing", None
+
+
+@dataclass(frozen=True)
+class FrameCheckConfig:
+    """Limits on a live camera stream (:class:`FrameMonitor`; vinerow, not in the thesis).
+
+    The D435 sends 30 frames a second about 40 ms after their exposure; a stream outside these limits is a faulty
+    camera, driver or clock, and the robot stops rather than steer on it.
+    """
+
+    max_latency_s: float = 0.3  # a frame received later than this after its stamp is late (or held back in a burst)
+    max_interval_s: float = 1.0  # stamps this far apart (33 ms at 30 Hz) or going backwards: the clock jumped
+    frozen_frames: int = 2  # this many identical frames in a row: the camera is frozen (a real image has noise)
+    hold_s: float = 1.0  # after a late or frozen frame, stop until the frames have been good for this long
+    sample_stride: int = 97  # the frozen check compares every 97th value of the cloud (about 9,500 of a D435 frame)
+
+    def __post_init__(self) -> None:
+        for name in ("max_latency_s", "max_interval_s", "hold_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"FrameCheckConfig.{name} must be a positive finite number, got {v!r}")
+        for name in ("frozen_frames", "sample_stride"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"FrameCheckConfig.{name} must be an integer >= 1, got {v!r}")
+
+
+class FrameMonitor:
+    """Checks a live stream of frames: late, frozen, and stamps that jump; the robot's side sees only stamps.
+
+    :meth:`check` takes each frame's points, its stamp (the camera's clock) and when it was received (the robot's
+    clock) and returns ``(reason, cause)`` for a faulty frame, else None.  A stamp that goes backwards or jumps
+    ahead by more than ``max_interval_s`` is a clock jump: it latches (the time base cannot be trusted; restart
+    the pipeline).  Late and frozen frames stop the robot until the frames have been good for ``hold_s``.
+    """
+
+    def __init__(self, config: FrameCheckConfig = FrameCheckConfig()) -> None:
+        self.config = config
+        self._last_stamp_s: float | None = None
+        self._sample: NDArray[np.floating] | None = None
+        self._same = 1  # identical frames in a row, this one included
+        self._fault: tuple[str, StopCause] | None = None
+        self._fault_until_s = -math.inf
+        self.latched: tuple[str, StopCause] | None = None
+
+    def check(self, points: NDArray[np.floating], stamp_s: float, received_s: float) -> tuple[str, StopCause] | None:
+        """``(reason, cause)`` if this frame must not be used (and the robot must stop), else None."""
+        c = self.config
+        if self.latched is not None:
+            return self.latched
+        last, self._last_stamp_s = self._last_stamp_s, stamp_s
+        if last is not None and not last <= stamp_s <= last + c.max_interval_s:
+            self.latched = (f"clock jump: frame stamp {stamp_s:.3f} s after {last:.3f} s "
+                            f"(limit {c.max_interval_s:g} s ahead): stopped until restarted", StopCause.CLOCK_JUMP)
+            return self.latched
+        fault = self._frozen(points)
+        latency = received_s - stamp_s
+        if fault is None and latency > c.max_latency_s:
+            fault = (f"camera late: frame received {latency:.3f} s after its stamp (limit {c.max_latency_s:g} s): "
+                     "stop", StopCause.CAMERA_LATE)
+        if fault is not None:
+            self._fault, self._fault_until_s = fault, received_s + c.hold_s
+            return fault
+        if self._fault is not None and received_s < self._fault_until_s:
+            reason, cause = self._fault
+            return f"{reason.removesuffix(': stop')}: stop held {self._fault_until_s - received_s:.2f} s more", cause
+        self._fault = None
+        return None
+
+    def _frozen(self, points: NDArray[np.floating]) -> tuple[str, StopCause] | None:
+        sample = np.asarray(points).reshape(-1)[:: self.config.sample_stride].copy()
+        prev, self._sample = self._sample, sample
+        same = (prev is not None and prev.shape == sample.shape and bool(np.isfinite(sample).any())
+                and np.array_equal(prev, sample, equal_nan=True))
+        self._same = self._same + 1 if same else 1
+        if self._same >= self.config.frozen_frames:
+            return f"camera frozen: {self._same} identical frames in a row: stop", StopCause.CAMERA_FROZEN
+        return None

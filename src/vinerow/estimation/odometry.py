@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from vinerow.config import RobotGeometry
 from vinerow.errors import ConfigError, LogFormatError, VehicleError
-from vinerow.records import Pose2D, SteeringMode
+from vinerow.records import Pose2D, SteeringMode, StopCause
 
 FloatArray = NDArray[np.float64]
 
@@ -281,6 +281,93 @@ class WheelOdometry:
         self._p = f @ self._p @ f.T + np.outer(gvec, gvec) * var_s + q
         self._x, self._y, self._th = x1, y1, wrap_angle(th1)
         self.distance_m += abs(s) * float(np.linalg.norm(a[:2]))
+
+
+# ---------------------------------------------------------------- plausibility
+WHEEL_NAMES = ("RL", "RR", "FR", "FL")
+
+
+@dataclass(frozen=True)
+class WheelCheckConfig:
+    """Limits of :class:`WheelCheck` (vinerow, not in the thesis)."""
+
+    window_m: float = 0.2  # compare the wheels over at least this much motion (a tick is 0.2 mm: no quantisation)
+    tolerance: float = 0.3  # a wheel more than 30 % off the others' motion disagrees (uneven slip stays under it)
+    windows: int = 2  # this many windows in a row with the same wheel off: a fault
+
+    def __post_init__(self) -> None:
+        for name in ("window_m", "tolerance"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"WheelCheckConfig.{name} must be > 0, got {value!r}")
+        if isinstance(self.windows, bool) or not isinstance(self.windows, int) or self.windows < 1:
+            raise ConfigError(f"WheelCheckConfig.windows must be an integer >= 1, got {self.windows!r}")
+
+
+class WheelCheck:
+    """Is each encoder plausible?  One wheel against the other three under the steering mode's kinematics.
+
+    Each wheel's distance over an interval, divided by its lever ``k_i`` of :func:`mode_basis`, is the motion
+    of the robot that wheel implies; on a rigid robot the four agree up to slip.  Over windows of
+    ``window_m`` of motion (the median of the four), the wheel furthest from the median is judged by its ratio
+    ``r`` to it: ``r < -0.2`` counts backwards and ``|r| <= 0.2`` is stuck (an encoder fault: a wheel cannot roll
+    backwards or stand while the robot moves on, and a stalled drive reads the same as a stuck encoder);
+    ``r`` below ``1 - tolerance`` is a failing drive, above ``1 + tolerance`` a slipping wheel.  The same wheel
+    off in ``windows`` windows in a row is a fault; :meth:`update` then returns it from then on (latched).
+    """
+
+    def __init__(self, config: WheelCheckConfig = WheelCheckConfig(),
+                 odometry: OdometryConfig = OdometryConfig()) -> None:
+        self.config = config
+        self._odo = odometry
+        self._ref: EncoderReading | None = None
+        self._motion = np.zeros(4)  # motion implied by each wheel since the window started
+        self._odd: int | None = None
+        self._count = 0
+        self.fault: tuple[str, StopCause] | None = None
+
+    def update(self, reading: EncoderReading) -> tuple[str, StopCause] | None:
+        """Take one reading; ``(reason, cause)`` once a wheel has been found faulty, else None."""
+        if self.fault is not None:
+            return self.fault
+        ref, self._ref = self._ref, reading
+        if ref is None or reading.mode is not ref.mode or not reading.stamp_s > ref.stamp_s:
+            self._motion[:] = 0.0  # a new mode (or no usable interval): start a new window
+            return None
+        deltas = np.array([unwrap_delta(int(n), int(o), self._odo.counter_bits)
+                           for n, o in zip(reading.ticks, ref.ticks, strict=True)], dtype=np.float64)
+        steered = reading.mode in (SteeringMode.TWO_WD, SteeringMode.FOUR_WD)
+        steer = 0.5 * (ref.steer + reading.steer) if steered else reading.steer
+        try:
+            _, k = mode_basis(reading.mode, steer, self._odo.geometry)
+        except VehicleError:
+            return None
+        self._motion += deltas * self._odo.geometry.metres_per_tick / k
+        median = float(np.median(self._motion))
+        if abs(median) < self.config.window_m:
+            return None
+        ratio = self._motion / median
+        self._motion[:] = 0.0
+        odd = int(np.argmax(np.abs(ratio - 1.0)))
+        if abs(float(ratio[odd]) - 1.0) <= self.config.tolerance:
+            self._odd, self._count = None, 0
+            return None
+        self._count = self._count + 1 if odd == self._odd else 1
+        self._odd = odd
+        if self._count >= self.config.windows:
+            self.fault = _wheel_fault(WHEEL_NAMES[odd], float(ratio[odd]), self.config.tolerance)
+        return self.fault
+
+
+def _wheel_fault(wheel: str, ratio: float, tolerance: float) -> tuple[str, StopCause]:
+    of = f"{ratio:.2f} of the other wheels' motion"
+    if ratio < -0.2:
+        return f"encoder {wheel} counts backwards ({of}): stop", StopCause.ENCODER_FAULT
+    if abs(ratio) <= 0.2:
+        return f"encoder {wheel} stuck ({of}; or its wheel stalled): stop", StopCause.ENCODER_FAULT
+    if ratio < 1.0 - tolerance:
+        return f"wheel {wheel} rolls at {of}: its drive is failing: stop", StopCause.DRIVE_FAULT
+    return f"wheel {wheel} spins at {of}: slipping: stop", StopCause.DRIVE_FAULT
 
 
 # ---------------------------------------------------------------- CSV log

@@ -263,6 +263,12 @@ class _ClosedLoop:
     def __init__(self, world: World, pipeline: FramePipeline, arbiter: DriveArbiter, robot: SimulatedRobot,
                  rng: np.random.Generator, config: LoopConfig, progress: ProgressCallback | None,
                  clock: Callable[[], float], frame_hook: FrameHook | None, mission: bool) -> None:
+        self.faults = None
+        if world.spec.faults:  # docs/reliability.md: the faults wrap the parts, the robot's side detects them
+            from vinerow.sim.faults import FaultHarness
+
+            self.faults = FaultHarness(world, pipeline, arbiter, robot, config)  # type: ignore[arg-type]
+            pipeline, arbiter, robot = self.faults.pipeline, self.faults.arbiter, self.faults.robot
         self.world, self.pipeline, self.arbiter, self.robot, self.rng = world, pipeline, arbiter, robot, rng
         self.config, self.progress, self.clock, self.frame_hook, self.mission = config, progress, clock, frame_hook, \
             mission
@@ -372,6 +378,8 @@ class _ClosedLoop:
         result = _result(self.world, self.rec, run.collisions, end_reason, sim_time_s, wall_time_s, self.forward)
         result.metrics["odometry"] = self.config.odometry
         result.metrics["odometry_max_error_m"] = round(run.odometry_error_m, 4)
+        if self.faults is not None:
+            result.metrics["faults"] = self.faults.summary(len(run.collisions), sim_time_s, run.state.pose)
         result.extra["row_side"] = self.rec.row_side
         result.extra["phase"] = self.rec.phase
         result.extra["cause"] = self.rec.cause

@@ -33,6 +33,7 @@ from vinerow.checks import check_finite, check_positive
 from vinerow.errors import InvalidWorld
 from vinerow.files import read_regular_file
 from vinerow.records import FloatArray, Pose2D
+from vinerow.sim.faults import MAX_FAULTS, FaultSpec, fault_from_dict, fault_to_dict
 
 FORMAT_NAME = "vinerow-world"
 FORMAT_VERSION = 1
@@ -107,6 +108,7 @@ class WorldSpec:
     headland_m: float = 6.0
     follow: FollowSpec = field(default_factory=FollowSpec)
     name: str = "world"
+    faults: tuple[FaultSpec, ...] = ()  # injected into a run (vinerow.sim.faults; docs/world-format.md, "faults")
 
 
 # --- geometry helpers ---------------------------------------------------------------------------
@@ -694,9 +696,12 @@ def spec_from_dict(obj: Any) -> WorldSpec:
     posts = _posts_from(obj)
     soil, regions = _ground_from(obj)
     follow = _follow_from(obj)
+    faults_raw = _list(obj.get("faults", []), "faults")
+    _check_limit(len(faults_raw), MAX_FAULTS, "faults: the number of faults")
+    faults = tuple(fault_from_dict(f, f"faults[{i}]") for i, f in enumerate(faults_raw))
     spec = WorldSpec(seed=seed, rows=rows, canopy=canopy, posts=posts, soil=soil, soil_regions=regions,
                      headland_m=_num(obj.get("headland_m", 6.0), "headland_m"), follow=follow,
-                     name=str(obj.get("name", "world")))
+                     name=str(obj.get("name", "world")), faults=faults)
     try:
         validate_spec(spec)
     except InvalidWorld as exc:
@@ -742,6 +747,7 @@ def spec_to_dict(spec: WorldSpec) -> dict[str, Any]:
         },
         "headland_m": spec.headland_m,
         "follow": {"row": f.row, "face": f.face, "distance_m": f.distance_m},
+        **({"faults": [fault_to_dict(x) for x in spec.faults]} if spec.faults else {}),
     }
 
 

@@ -22,6 +22,17 @@ wheel feedback reports the new mode).  Dead man: a silent gamepad (manual) or
 planner (auto) for longer than its timeout ramps the robot to a stop.  An
 e-stop zeroes the speed in the same tick, leaves auto mode and needs the
 handshake again.
+
+Faults (docs/reliability.md, "Faults in the field"): every stop the arbiter
+decides itself carries a :class:`~vinerow.records.StopCause` in
+``ArbiterOutput.cause``: the dead men (``planner_timeout``,
+``gamepad_timeout``); a mode change whose wheels never report the new mode
+by the end of ``securetime`` (``mode_change_timeout``: only once the wheels
+have given feedback at all); time going backwards (``clock_jump``: the speed
+is zeroed in the same tick); and a fault found by another part of the robot,
+passed to :meth:`Arbiter.step` as ``fault`` (a wheel check, for instance).
+These latch: the robot ramps to a stop and stays stopped until
+:meth:`Arbiter.clear_fault`.
 """
 
 from __future__ import annotations
@@ -32,7 +43,7 @@ from dataclasses import dataclass, field
 from vinerow.checks import check_finite, check_positive
 from vinerow.config import RobotGeometry
 from vinerow.errors import ConfigError, InputError, VehicleError
-from vinerow.records import DriveCommand, SteeringMode, VelocityCommand
+from vinerow.records import DriveCommand, SteeringMode, StopCause, VelocityCommand
 from vinerow.vehicle.kinematics import circ_radius_m, steer_for_twist, steer_limit_rad
 from vinerow.vehicle.modes import IoStatus, ModeConfig, ModeMachine
 from vinerow.vehicle.ramps import RampConfig, ramp_toward, shutdown_step
@@ -109,6 +120,7 @@ class ArbiterOutput:
     cmd_vel: VelocityCommand
     reason: str
     speed_norm: float = 0.0  # the listing's V in [-1, 1]
+    cause: StopCause | None = None  # why the arbiter itself is stopping the robot (dead man, latched fault), or None
 
 
 @dataclass(frozen=True)
@@ -117,6 +129,7 @@ class _Desire:
     target: float  # normalised V along the mode's positive direction
     steer_rad: float | None  # None: keep the current steering
     reason: str
+    cause: StopCause | None = None
 
 
 class Arbiter:
@@ -141,6 +154,8 @@ class Arbiter:
         self._planner: VelocityCommand | None = None
         self._planner_s = -math.inf
         self._last_now: float | None = None
+        self._feedback = False  # the wheels have reported a mode at least once
+        self.fault: tuple[str, StopCause] | None = None  # latched until clear_fault()
         self.malformed_joy = 0
         self.malformed_planner = 0
 
@@ -166,6 +181,10 @@ class Arbiter:
     def auto(self) -> bool:
         return self._auto
 
+    def clear_fault(self) -> None:
+        """Forget a latched fault (an operator's decision, after the cause is fixed)."""
+        self.fault = None
+
     # ------------------------------------------------------------------ step
     def step(
         self,
@@ -175,10 +194,15 @@ class Arbiter:
         estop: bool = False,
         *,
         wheels_mode: SteeringMode | None = None,
+        fault: tuple[str, StopCause] | None = None,
     ) -> ArbiterOutput:
         """One tick. ``joy``/``planner``: a new message or None; ``wheels_mode``: feedback, the mode the
-        wheels report having reached (``None``: no feedback, wait ``securetime``)."""
+        wheels report having reached (``None``: no feedback, wait ``securetime``); ``fault``: ``(reason,
+        cause)`` of a fault another part of the robot found (latched: stop until :meth:`clear_fault`)."""
         self._check_time(now_s)
+        if fault is not None and self.fault is None:
+            self.fault = fault
+        self._feedback = self._feedback or wheels_mode is not None
         notes: list[str] = []
         pressed = self._take_joy(now_s, joy, notes)
         self._take_planner(now_s, planner, notes)
@@ -196,18 +220,29 @@ class Arbiter:
             self._v = 0.0
             prompt = f"waiting for handshake: {self._handshake.prompt}"
             pulses = self._modes.update(now_s, wheels_mode)
-            return self._output(now_s, pulses, "; ".join([*notes, prompt]))
+            return self._output(now_s, pulses, "; ".join([*notes, prompt]), self._fault_cause())
 
         self._toggle(now_s, pressed, notes)
-        desire = self._auto_desire(now_s) if self._auto else self._manual_desire(now_s)
+        if self.fault is not None:
+            desire = self._stop(self.fault[0], self.fault[1])
+        else:
+            desire = self._auto_desire(now_s) if self._auto else self._manual_desire(now_s)
         notes.append(desire.reason)
         pulses = self._drive(now_s, desire, wheels_mode, notes)
-        return self._output(now_s, pulses, "; ".join(n for n in notes if n))
+        cause = self.fault[1] if self.fault is not None else desire.cause
+        return self._output(now_s, pulses, "; ".join(n for n in notes if n), cause)
+
+    def _fault_cause(self) -> StopCause | None:
+        return self.fault[1] if self.fault is not None else None
 
     def _check_time(self, now_s: float) -> None:
+        """A finite time; time going backwards is a clock jump: zero speed now, latched (a fault, not an error)."""
         check_finite(now_s, "now_s", error=VehicleError)
         if self._last_now is not None and now_s < self._last_now:
-            raise VehicleError(f"time went backwards: {now_s} after {self._last_now}")
+            self._v = 0.0
+            if self.fault is None:
+                self.fault = (f"clock jump: time went backwards to {now_s:.3f} s after {self._last_now:.3f} s: "
+                              "stopped", StopCause.CLOCK_JUMP)
         self._last_now = now_s
 
     def _take_joy(self, now_s: float, joy: JoyState | None, notes: list[str]) -> set[int]:
@@ -273,9 +308,16 @@ class Arbiter:
         pulses: tuple[str, ...] = ()
         if self._modes.transitioning:
             self._v = 0.0
+            target = self._modes.commanded
             pulses = self._modes.update(now_s, wheels_mode)
             if self._modes.transitioning:
-                notes.append(f"changing mode to {self._modes.commanded.value}: wheels turning")
+                notes.append(f"changing mode to {target.value}: wheels turning")
+            elif self._feedback and wheels_mode is not target and self.fault is None:
+                # securetime is over and the wheels (which do report) have not reached the mode: do not drive
+                self.fault = (f"mode change to {target.value} not completed: the wheels report "
+                              f"{wheels_mode.value if wheels_mode else 'no mode'} after securetime: stopped",
+                              StopCause.MODE_CHANGE_TIMEOUT)
+                notes.append(self.fault[0])
         elif desire.mode is not self._modes.mode:
             if self._v != 0.0:
                 self._v = shutdown_step(self._v, self._ramp)
@@ -292,13 +334,13 @@ class Arbiter:
         return pulses
 
     # --------------------------------------------------------------- desires
-    def _stop(self, reason: str) -> _Desire:
-        return _Desire(self._modes.mode, 0.0, None, reason)
+    def _stop(self, reason: str, cause: StopCause | None = None) -> _Desire:
+        return _Desire(self._modes.mode, 0.0, None, reason, cause)
 
     def _manual_desire(self, now_s: float) -> _Desire:
         d = self._joy
         if d is None or now_s - self._joy_s > self.config.joy_timeout_s:
-            return self._stop("dead man: gamepad silent, stopping")
+            return self._stop("dead man: gamepad silent, stopping", StopCause.GAMEPAD_TIMEOUT)
         mode = self._modes.mode
         target = d.speed_target if d.speed_target is not None else 0.0
         dpad = d.dpad_x != 0 or d.dpad_y != 0
@@ -327,10 +369,10 @@ class Arbiter:
     def _auto_desire(self, now_s: float) -> _Desire:
         cfg = self.config
         if cfg.joy_required_in_auto and now_s - self._joy_s > cfg.joy_timeout_s:
-            return self._stop("dead man: gamepad silent in auto mode, stopping")
+            return self._stop("dead man: gamepad silent in auto mode, stopping", StopCause.GAMEPAD_TIMEOUT)
         cmd = self._planner
         if cmd is None or self._planner_s < self._auto_since_s or now_s - self._planner_s > cfg.planner_timeout_s:
-            return self._stop("dead man: no fresh planner command, stopping")
+            return self._stop("dead man: no fresh planner command, stopping", StopCause.PLANNER_TIMEOUT)
         vx = cmd.vx_mps if abs(cmd.vx_mps) > _ZERO else 0.0
         vy = cmd.vy_mps if abs(cmd.vy_mps) > _ZERO else 0.0
         wz = cmd.wz_radps if abs(cmd.wz_radps) > _ZERO else 0.0
@@ -354,7 +396,8 @@ class Arbiter:
         return self._stop("planner: vy combined with vx or wz is not drivable, stopping")
 
     # ---------------------------------------------------------------- output
-    def _output(self, now_s: float, pulses: tuple[str, ...], reason: str) -> ArbiterOutput:
+    def _output(self, now_s: float, pulses: tuple[str, ...], reason: str,
+                cause: StopCause | None = None) -> ArbiterOutput:
         modes = self._modes
         mode = modes.commanded
         moving_mode = not modes.transitioning
@@ -379,4 +422,5 @@ class Arbiter:
             cmd_vel=VelocityCommand(speed_norm * self.config.max_pwm, 0.0, w),
             reason=reason,
             speed_norm=speed_norm,
+            cause=cause,
         )
