@@ -233,6 +233,20 @@ class FrameResult:
     cause: StopCause | None = None  # why the controller stopped (decision STOP), else None
 
 
+def _check_support(points: NDArray[np.floating], plane: Plane, config: PlaneConfig, sample: int = 8192) -> None:
+    """:func:`check_plane_support` on every n-th point (at most ``sample``), confirmed on the whole cloud before a
+    refusal: the spread of a wall shows in a few thousand points, and a full pass per frame would cost more than
+    the fit."""
+    flat = np.asarray(points).reshape(-1, 3)
+    step = max(1, len(flat) // sample)
+    try:
+        check_plane_support(flat[::step], plane, config.threshold_m, config.crop)
+    except PlaneNotFound:
+        if step == 1:
+            raise
+        check_plane_support(flat, plane, config.threshold_m, config.crop)
+
+
 class RowPipeline:
     """The row follower, one frame at a time (pure: time and randomness come in)."""
 
@@ -270,7 +284,7 @@ class RowPipeline:
         try:
             plane = fit_plane(points, self.config.plane, self._rng)
             if plane.inliers >= self.config.min_inliers:  # a degenerate cloud (a line) fits any plane through it
-                check_plane_support(points, plane, self.config.plane.threshold_m, self.config.plane.crop)
+                _check_support(points, plane, self.config.plane)
         except (InvalidCloud, PlaneNotFound) as exc:
             return None, None, f"{type(exc).__name__}: {exc}"
         wall, error = self._wall(plane, stamp_s)
