@@ -233,7 +233,7 @@ class FrameResult:
     cause: StopCause | None = None  # why the controller stopped (decision STOP), else None
 
 
-def _check_support(points: NDArray[np.floating], plane: Plane, config: PlaneConfig, sample: int = 8192) -> None:
+def _check_support(points: NDArray[np.floating], plane: Plane, config: PlaneConfig, sample: int = 4096) -> None:
     """:func:`check_plane_support` on every n-th point (at most ``sample``), confirmed on the whole cloud before a
     refusal: the spread of a wall shows in a few thousand points, and a full pass per frame would cost more than
     the fit."""

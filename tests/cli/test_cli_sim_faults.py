@@ -18,7 +18,7 @@ def world_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return p
 
 
-@pytest.mark.parametrize("fault,message", [
+@pytest.mark.parametrize(("fault", "message"), [
     ("camera_lat:3", "fault kind 'camera_lat' is unknown"),
     ("camera_late:3:fast", "PARAM 'fast' is not a number"),
     ("encoder_stuck@XY", "wheel must be one of"),
@@ -28,7 +28,8 @@ def test_bad_fault_is_refused_in_one_line_before_the_run(fault: str, message: st
                                                          capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["sim", "--fault", fault, "--json"]) == 2
     err = capsys.readouterr().err.strip()
-    assert message in err and len(err.splitlines()) == 1
+    assert message in err
+    assert len(err.splitlines()) == 1
 
 
 def test_too_many_faults(capsys: pytest.CaptureFixture[str]) -> None:
@@ -42,6 +43,8 @@ def test_faults_in_the_metrics(world_file: Path, capsys: pytest.CaptureFixture[s
     assert code == 0
     metrics = json.loads(capsys.readouterr().out)
     stop, none = metrics["faults"]
-    assert stop["fault"] == "camera_stop:0.5" and stop["cause"] == "planner_timeout"
+    assert stop["fault"] == "camera_stop:0.5"
+    assert stop["cause"] == "planner_timeout"
     assert stop["detected_after_s"] == pytest.approx(0.5, abs=0.11)
-    assert none["fault"] == "none:0" and none["detected"]  # the "none" entry sees the camera fault's stop too
+    assert none["fault"] == "none:0"
+    assert none["detected"]

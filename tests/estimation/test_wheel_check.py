@@ -43,7 +43,7 @@ def test_a_rigid_robot_never_faults(mode: SteeringMode, steer: float, speed_mps:
     assert first_fault(WheelCheck(), readings(mode, steer, speed_mps, 5.0)) is None
 
 
-@pytest.mark.parametrize("scale,cause,words", [
+@pytest.mark.parametrize(("scale", "cause", "words"), [
     (0.0, StopCause.ENCODER_FAULT, "stuck"),
     (-1.0, StopCause.ENCODER_FAULT, "backwards"),
     (0.4, StopCause.DRIVE_FAULT, "failing"),
@@ -54,7 +54,9 @@ def test_one_odd_wheel_is_named_with_its_cause(scale: float, cause: StopCause, w
     found = first_fault(check, readings(SteeringMode.TWO_WD, 0.4, 0.5, 5.0, scale=(1.0, 1.0, 1.0, scale)))
     assert found is not None
     t, (reason, got) = found
-    assert got is cause and words in reason and "FL" in reason
+    assert got is cause
+    assert words in reason
+    assert "FL" in reason
     assert t <= 1.0  # two windows of 0.2 m at 0.5 m/s
     assert check.update(EncoderReading(9.0, (0, 0, 0, 0))) == (reason, got)  # latched
 
@@ -71,7 +73,7 @@ def test_standing_still_is_no_fault_and_a_mode_change_starts_a_new_window() -> N
     assert first_fault(check, stuck) is None  # 0.1 m: not one window yet
 
 
-@pytest.mark.parametrize("field,value", [("window_m", 0.0), ("tolerance", math.nan), ("windows", 0),
+@pytest.mark.parametrize(("field", "value"), [("window_m", 0.0), ("tolerance", math.nan), ("windows", 0),
                                          ("windows", True)])
 def test_bad_config(field: str, value: object) -> None:
     with pytest.raises(ConfigError, match=field):

@@ -21,7 +21,7 @@ SMALL = CameraConfig(width_px=320, height_px=240)
 CLOCK_KEYS = ("wall_time_s", "realtime_factor")
 
 
-@pytest.mark.parametrize("text,expected", [
+@pytest.mark.parametrize(("text", "expected"), [
     ("camera_stop", FaultSpec("camera_stop")),
     ("camera_late:3", FaultSpec("camera_late", 3.0)),
     ("camera_late:3:0.8", FaultSpec("camera_late", 3.0, 0.8)),
@@ -35,7 +35,7 @@ def test_parse_fault(text: str, expected: FaultSpec) -> None:
         if FAULT_KINDS[expected.kind].param else expected
 
 
-@pytest.mark.parametrize("text,message", [
+@pytest.mark.parametrize(("text", "message"), [
     ("", "expected KIND"),
     ("camera_lat", "unknown; known kinds: none, camera_stop"),
     ("camera_late:x", "START_S 'x' is not a number"),
@@ -53,7 +53,8 @@ def test_parse_fault(text: str, expected: FaultSpec) -> None:
 def test_bad_faults_are_one_line(text: str, message: str) -> None:
     with pytest.raises(InvalidWorld) as err:
         parse_fault(text)
-    assert message in str(err.value) and "\n" not in str(err.value)
+    assert message in str(err.value)
+    assert "\n" not in str(err.value)
 
 
 def test_world_file_faults_round_trip_and_are_validated() -> None:
@@ -99,12 +100,13 @@ def test_monitors_without_a_fault_change_nothing(short_world: World) -> None:
     plain = _run(short_world, max_time_s=3.0)
     wired = _run(short_world, FaultSpec("none", 0.0), max_time_s=3.0)
     (entry,) = wired.pop("faults")
-    assert entry["outcome"] == "no_alarm" and not entry["detected"]
+    assert entry["outcome"] == "no_alarm"
+    assert not entry["detected"]
     assert {k: v for k, v in wired.items() if k not in CLOCK_KEYS} == \
         {k: v for k, v in plain.items() if k not in CLOCK_KEYS}
 
 
-@pytest.mark.parametrize("fault,cause", [
+@pytest.mark.parametrize(("fault", "cause"), [
     (FaultSpec("camera_stop", 1.0), "planner_timeout"),
     (FaultSpec("camera_freeze", 1.0), "camera_frozen"),
     (FaultSpec("encoder_backwards", 1.0, wheel="RR"), "encoder_fault"),
@@ -116,12 +118,16 @@ def test_a_fault_ends_in_a_safe_stop_with_its_cause(short_world: World, fault: F
     metrics = _run(short_world, fault, max_time_s=5.0)
     (entry,) = metrics["faults"]
     assert entry["cause"] == cause
-    assert entry["outcome"] == "safe_stop" and metrics["collisions"] == 0
-    assert 0.0 <= entry["detected_after_s"] < 2.0 and 0.0 <= entry["detected_after_m"] < 1.0
-    assert entry["stopped_at_s"] >= fault.start_s and entry["canopy_distance_m"] > 0.1
+    assert entry["outcome"] == "safe_stop"
+    assert metrics["collisions"] == 0
+    assert 0.0 <= entry["detected_after_s"] < 2.0
+    assert 0.0 <= entry["detected_after_m"] < 1.0
+    assert entry["stopped_at_s"] >= fault.start_s
+    assert entry["canopy_distance_m"] > 0.1
     assert entry["mode_change_motion_s"] == 0.0
 
 
 def test_a_fault_after_the_run_is_not_started(short_world: World) -> None:
     (entry,) = _run(short_world, FaultSpec("camera_stop", 100.0), max_time_s=1.0)["faults"]
-    assert entry["outcome"] == "not_started" and entry["detected_after_s"] is None
+    assert entry["outcome"] == "not_started"
+    assert entry["detected_after_s"] is None

@@ -28,9 +28,11 @@ def test_a_silent_gamepad_stops_in_auto_when_it_is_the_dead_man() -> None:
     a = Arbiter.autonomous(ArbiterConfig(joy_required_in_auto=True))
     for i in range(30):
         out = a.step(i / 10, joy=joy(i / 10), planner=GO)
-    assert out.drive.speed_mps > 0.0 and out.cause is None
+    assert out.drive.speed_mps > 0.0
+    assert out.cause is None
     outs = drive(a, 3.0, 3.0)
-    assert outs[-1].drive.speed_mps == 0.0 and outs[-1].cause is StopCause.GAMEPAD_TIMEOUT
+    assert outs[-1].drive.speed_mps == 0.0
+    assert outs[-1].cause is StopCause.GAMEPAD_TIMEOUT
 
 
 def test_a_reported_fault_latches_a_ramped_stop_until_cleared() -> None:
@@ -41,7 +43,8 @@ def test_a_reported_fault_latches_a_ramped_stop_until_cleared() -> None:
     assert 0.0 < first.drive.speed_mps < v  # ramps down, no jolt
     outs = drive(a, 3.1, 3.0)  # the fault is not repeated: it stays latched
     assert outs[-1].drive.speed_mps == 0.0
-    assert all(o.cause is StopCause.ENCODER_FAULT for o in outs) and "encoder FL" in outs[-1].reason
+    assert all(o.cause is StopCause.ENCODER_FAULT for o in outs)
+    assert "encoder FL" in outs[-1].reason
     a.clear_fault()
     assert drive(a, 6.1, 2.0)[-1].drive.speed_mps > 0.0
 
@@ -50,7 +53,8 @@ def test_time_going_backwards_zeroes_the_speed_in_the_same_tick() -> None:
     a = Arbiter.autonomous()
     assert drive(a, 0.0, 3.0)[-1].drive.speed_mps > 0.0
     out = a.step(1.0, planner=GO)
-    assert out.drive.speed_mps == 0.0 and out.cause is StopCause.CLOCK_JUMP
+    assert out.drive.speed_mps == 0.0
+    assert out.cause is StopCause.CLOCK_JUMP
     assert drive(a, 1.1, 2.0)[-1].drive.speed_mps == 0.0
 
 
@@ -59,7 +63,8 @@ def test_wheels_that_never_reach_the_mode_latch_a_timeout_without_motion() -> No
     drive(a, 0.0, 1.0, cmd=VelocityCommand(), wheels=SteeringMode.TWO_WD)
     outs = drive(a, 1.0, 12.0, cmd=SIDE, wheels=None)  # turning forever: no mode reported
     assert all(o.drive.speed_mps == 0.0 for o in outs)
-    assert outs[-1].cause is StopCause.MODE_CHANGE_TIMEOUT and "not completed" in outs[-1].reason
+    assert outs[-1].cause is StopCause.MODE_CHANGE_TIMEOUT
+    assert "not completed" in outs[-1].reason
     assert drive(a, 13.0, 2.0, cmd=SIDE, wheels=SteeringMode.SIDE)[-1].drive.speed_mps == 0.0
 
 
@@ -68,10 +73,14 @@ def test_wheels_that_report_the_mode_complete_it() -> None:
     drive(a, 0.0, 1.0, cmd=VelocityCommand(), wheels=SteeringMode.TWO_WD)
     drive(a, 1.0, 4.0, cmd=SIDE, wheels=None)
     outs = drive(a, 5.0, 6.0, cmd=SIDE, wheels=SteeringMode.SIDE)
-    assert outs[-1].state == "side" and outs[-1].drive.speed_mps > 0.0 and outs[-1].cause is None
+    assert outs[-1].state == "side"
+    assert outs[-1].drive.speed_mps > 0.0
+    assert outs[-1].cause is None
 
 
 def test_without_any_feedback_the_thesis_wait_is_kept() -> None:
     a = Arbiter.autonomous()
     outs = drive(a, 0.0, 12.0, cmd=SIDE, wheels=None)
-    assert outs[-1].state == "side" and outs[-1].drive.speed_mps > 0.0 and outs[-1].cause is None
+    assert outs[-1].state == "side"
+    assert outs[-1].drive.speed_mps > 0.0
+    assert outs[-1].cause is None

@@ -92,12 +92,12 @@ def register(subparsers: Any) -> None:
                    help="forward speed of the controller (default: thesis 0.2, tracking 0.5)")
     p.add_argument("--max-time", type=positive_float, default=None, metavar="S",
                    help="end the run after this much simulated time (default: the scenario's)")
-    p.add_argument("--fault", action="append", default=None, metavar="KIND[@WHEEL][:START_S[:PARAM]]",
-                   help="inject a fault (repeatable): camera_stop, camera_freeze, camera_late[:S:DELAY_S], "
-                        "camera_burst[:S:PERIOD_S], encoder_stuck, encoder_backwards, drive_fail[:S:FRACTION], "
-                        "drive_slip[:S:EXTRA], mode_stuck, gamepad_unplugged, clock_jump[:S:SECONDS], none; "
-                        "wheel faults take @RL/@RR/@FR/@FL (default FL); START_S default 5 "
-                        "(docs/reliability.md, 'Faults in the field'); added to the world's own faults")
+    p.add_argument("--fault", action="append", default=None, metavar="FAULT",
+                   help="inject a fault, KIND[@WHEEL][:START_S[:PARAM]] (repeatable; added to the world's "
+                        "faults): camera_stop, camera_freeze, camera_late (PARAM delay_s), camera_burst "
+                        "(period_s), encoder_stuck, encoder_backwards, drive_fail (fraction), drive_slip (extra), "
+                        "mode_stuck, gamepad_unplugged, clock_jump (seconds), none; WHEEL RL|RR|FR|FL (default "
+                        "FL), START_S default 5 (docs/reliability.md, 'Faults in the field')")
     p.add_argument("--full-frames", action="store_true",
                    help="render every pixel to full range (slower; default renders what the crop box can use)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
