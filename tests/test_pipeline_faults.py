@@ -26,6 +26,13 @@ def test_a_nearly_collinear_cloud_is_no_plane_with_the_reason() -> None:
     assert "degenerate" in res.error
 
 
+def test_a_large_collinear_cloud_is_refused_through_the_sample() -> None:
+    pipe = RowPipeline(PipelineConfig(filter="none"))
+    res = pipe.process_cloud(line_cloud(n=20_000), 0.0)  # every 4th point is checked, then the whole cloud
+    assert res.plane is None
+    assert "inliers lie along a line (spread across it 0.10 mm" in res.error
+
+
 def test_a_wall_still_fits() -> None:
     res = RowPipeline(PipelineConfig(filter="none")).process_cloud(wall_cloud(0.6, 0.0), 0.0)
     assert res.wall is not None
