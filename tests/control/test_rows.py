@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from support import wall
 from vinerow.control.interface import ControlInputs
+from vinerow.control.plan import BlockPlan
 from vinerow.control.rows import (
     Mission,
     MissionConfig,
@@ -19,6 +20,7 @@ from vinerow.control.rows import (
     RowEndDetector,
     RowSide,
     TurnConfig,
+    choose_turn,
     dubins_path,
 )
 from vinerow.control.tracking import GapConfig, TrackingConfig
@@ -59,6 +61,15 @@ def test_dubins_bad_input() -> None:
         dubins_path(Pose2D(), Pose2D(1, 0, 0), 0.0)
     with pytest.raises(InputError):
         dubins_path(Pose2D(math.nan, 0, 0), Pose2D(1, 0, 0), 1.0)
+
+
+def test_choose_turn_is_the_dubins_turn_at_the_configured_radius() -> None:
+    cfg = TurnConfig()
+    start, goal = Pose2D(0, 0, 0), Pose2D(-2.0, 0.85, math.pi)
+    turn = choose_turn(start, goal, 6.0, cfg)
+    ref = dubins_path(start, goal, cfg.radius_m)
+    assert turn.word == ref.word
+    assert turn.length_m == pytest.approx(ref.length_m)
 
 
 def test_path_follower_tracks_a_u_turn() -> None:
@@ -115,6 +126,9 @@ def test_row_end_detector_needs_a_first_sighting_and_config_checks() -> None:
 ROW_LEN = 20.0
 FACE_A = 0.0  # north face of row 0 (wall on the right driving +x)
 FACE_B = 2.05  # south face of row 1 (wall on the right driving -x)
+# the plan of that alley: rows 2.5 m apart (0.45 m canopies), only its two faces
+PLAN = BlockPlan(rows=2, spacing_m=2.5, headland_m=6.0, max_sides=2)
+ONE_SIDE = BlockPlan(rows=1, spacing_m=2.5, headland_m=6.0, max_sides=1)
 
 
 def _measure(x: float, y: float, yaw: float, gaps: list[tuple[float, float]], shift_after_m: float = 0.0,
@@ -140,15 +154,14 @@ def _measure(x: float, y: float, yaw: float, gaps: list[tuple[float, float]], sh
 
 def run_mission(gaps: list[tuple[float, float]], rng: np.random.Generator, duration_s: float = 200.0,
                 config: MissionConfig | None = None, odom_yaw_drift_per_m: float = 0.0, **camera: float):
-    """The mission on two faces of a 20 m alley; the odometry it gets drifts in yaw by ``odom_yaw_drift_per_m``."""
-    sides = (
-        RowSide((0.0, FACE_A), (ROW_LEN, FACE_A), name="row0 north"),
-        RowSide((ROW_LEN, FACE_B), (0.0, FACE_B), name="row1 south"),
-    )
-    cfg = config or MissionConfig(sides=sides)
+    """The mission on two faces of a 20 m alley from :data:`PLAN` (the robot starts at the first face's start).
+
+    The odometry it gets drifts in yaw by ``odom_yaw_drift_per_m``.
+    """
+    cfg = config or MissionConfig(plan=PLAN)
     mission = Mission(cfg, RowAnchoring(cfg.anchor_length_m))
     kf = ConstantVelocityKalman()
-    x, y, yaw, v, dt = -1.0, 0.6, 0.0, 0.0, 1 / 30
+    x, y, yaw, v, dt = 0.0, 0.6, 0.0, 0.0, 1 / 30
     ox, oy, oyaw = x, y, yaw  # the odometry's pose
     log = []
     for k in range(int(duration_s / dt)):
@@ -208,16 +221,17 @@ def test_mission_says_which_side_and_stops_at_the_end(rng: np.random.Generator) 
 
 
 def test_mission_config_checks() -> None:
-    side = RowSide((0, 0), (10, 0))
-    with pytest.raises(ConfigError):
-        MissionConfig(sides=())
-    with pytest.raises(ConfigError):
-        MissionConfig(sides=(RowSide((0, 0), (10, 0), wall_side="left"),))
+    with pytest.raises(ConfigError, match=r"MissionConfig\.plan"):
+        MissionConfig(plan=None)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="first_face"):
+        MissionConfig(plan=BlockPlan(rows=2, spacing_m=2.5, headland_m=6.0, first_face="left"))
     with pytest.raises(ConfigError):
         RowSide((0, 0), (0.5, 0))
     with pytest.raises(ConfigError):
         TurnConfig(turn_radius_factor=0.5)
-    m = Mission(MissionConfig(sides=(side,)), RowAnchoring())
+    with pytest.raises(ConfigError, match="turn_fit_m"):
+        MissionConfig(plan=PLAN, turn_fit_m=0.0)
+    m = Mission(MissionConfig(plan=ONE_SIDE), RowAnchoring())
     m.step(ControlInputs(None, None, 1.0, pose=Pose2D()))
     with pytest.raises(InputError):
         m.step(ControlInputs(None, None, 0.5, pose=Pose2D()))
@@ -226,12 +240,13 @@ def test_mission_config_checks() -> None:
 
 
 def test_mission_is_entering_until_it_is_entry_zone_m_into_the_side() -> None:
-    side = RowSide((0.0, FACE_A), (ROW_LEN, FACE_A))
-    mission = Mission(MissionConfig(sides=(side,), entry_zone_m=1.0), RowAnchoring())
+    mission = Mission(MissionConfig(plan=ONE_SIDE, entry_zone_m=1.0), RowAnchoring())
     assert mission.phase == "enter"
     assert mission.entering
     seen = wall(0.6, 0.0, 0.0)
-    mission.step(ControlInputs(None, seen, 0.0, pose=Pose2D(0.2, FACE_A + 0.6, 0.0)))
+    mission.step(ControlInputs(None, None, 0.0, pose=Pose2D(0.0, FACE_A + 0.6, 0.0)))  # the start: the plan frame
+    assert mission.phase == "enter"
+    mission.step(ControlInputs(None, seen, 0.5, pose=Pose2D(0.2, FACE_A + 0.6, 0.0)))
     assert mission.phase == "follow"
     assert mission.entering  # 0.2 m into the side
     mission.step(ControlInputs(None, seen, 1.0, pose=Pose2D(0.9, FACE_A + 0.6, 0.0)))
@@ -239,14 +254,13 @@ def test_mission_is_entering_until_it_is_entry_zone_m_into_the_side() -> None:
     mission.step(ControlInputs(None, seen, 2.0, pose=Pose2D(1.1, FACE_A + 0.6, 0.0)))
     assert not mission.entering  # past the entry zone: partial planes are row ends and gap edges again
     with pytest.raises(ConfigError):
-        MissionConfig(sides=(side,), entry_zone_m=0.0)
+        MissionConfig(plan=ONE_SIDE, entry_zone_m=0.0)
     with pytest.raises(ConfigError):
-        MissionConfig(sides=(side,), entry_zone_m=math.inf)
+        MissionConfig(plan=ONE_SIDE, entry_zone_m=math.inf)
 
 
 def test_mission_stops_when_the_next_side_is_never_seen(rng: np.random.Generator) -> None:
-    sides = (RowSide((0.0, FACE_A), (ROW_LEN, FACE_A)),)
-    mission = Mission(MissionConfig(sides=sides), RowAnchoring())
+    mission = Mission(MissionConfig(plan=ONE_SIDE), RowAnchoring())
     x, dt = 0.0, 1 / 30
     out = None
     for k in range(3000):
@@ -273,7 +287,7 @@ def test_map_aided_row_end_fires_after_one_metre_near_the_known_end() -> None:
 
 
 def test_mission_stops_for_an_obstacle_ahead() -> None:
-    m = Mission(MissionConfig(sides=(RowSide((0.0, 0.0), (20.0, 0.0)),)), RowAnchoring())
+    m = Mission(MissionConfig(plan=ONE_SIDE), RowAnchoring())
     out = m.step(ControlInputs(None, wall(0.6, 0.0), 0.0, obstacle_ahead_m=0.3, pose=Pose2D(0.0, 0.6, 0.0)))
     assert out.decision is Decision.STOP
     assert "in front" in out.reason
@@ -281,29 +295,26 @@ def test_mission_stops_for_an_obstacle_ahead() -> None:
 
 # --- a face too close to see beyond a gap (block_gaps seed 4) -------------------------------------
 
+LONG_PLAN = BlockPlan(rows=2, spacing_m=2.5, headland_m=6.0, max_sides=2, row_length_m=ROW_LEN,
+                      row_length_uncertainty_m=0.0)
+
 # beyond a 3 m gap the face is 0.2 m closer; the camera sees nothing closer than 0.46 m (0.29 m mount offset +
 # the D435's 0.175 m minimum range), so the robot, dead-reckoning at 0.6 m, arrives blind at 0.4 m
 BLIND_FACE = {"shift_after_m": 0.2, "shift_at_m": 9.0, "blind_below_m": 0.46}
 
 
-def _sides() -> tuple[RowSide, ...]:
-    return (RowSide((0.0, FACE_A), (ROW_LEN, FACE_A), name="row0 north"),
-            RowSide((ROW_LEN, FACE_B), (0.0, FACE_B), name="row1 south"))
-
-
 def test_a_face_too_close_to_see_beyond_a_gap_is_not_a_row_end(rng: np.random.Generator) -> None:
     """The mechanism of the false row end of block_gaps seed 4, and the fix: search outward, map guard.
 
-    Row anchoring off: the face here is 0.2 m off the map beyond the gap, which the anchoring would carry into the
-    next row's entry, where this synthetic camera is blind below 0.46 m.
+    Row anchoring off (as before the rows were learned).  The plan gives the row's length (the map guard).
     """
-    old = MissionConfig(sides=_sides(), tracking=TrackingConfig(gaps=GapConfig(search_after_m=None)),
+    old = MissionConfig(plan=LONG_PLAN, tracking=TrackingConfig(gaps=GapConfig(search_after_m=None)),
                         row_end=RowEndConfig(max_early_end_m=None), anchor_length_m=None)
     mission, _ = run_mission([(6.0, 9.0)], rng, config=old, **BLIND_FACE)
     assert mission.row_ends
     assert mission.row_ends[0].progress_m < 7.0  # before the fix: the gap taken for the end
     # the map guard alone: no false end (no turn through the canopy), the controller stops at its blind limit
-    guard = MissionConfig(sides=_sides(), tracking=TrackingConfig(gaps=GapConfig(search_after_m=None)),
+    guard = MissionConfig(plan=LONG_PLAN, tracking=TrackingConfig(gaps=GapConfig(search_after_m=None)),
                           anchor_length_m=None)
     mission, log = run_mission([(6.0, 9.0)], rng, config=guard, **BLIND_FACE)
     assert not mission.row_ends
@@ -312,7 +323,7 @@ def test_a_face_too_close_to_see_beyond_a_gap_is_not_a_row_end(rng: np.random.Ge
     last = Pose2D(log[-1][1], log[-1][2], log[-1][3])
     assert "lost row" in mission.step(ControlInputs(None, None, 1e4, pose=last)).reason
     # the defaults: blind longer than a gap, the robot moves away from the face, sees it again and goes on
-    mission, log = run_mission([(6.0, 9.0)], rng, config=MissionConfig(sides=_sides(), anchor_length_m=None),
+    mission, log = run_mission([(6.0, 9.0)], rng, config=MissionConfig(plan=LONG_PLAN, anchor_length_m=None),
                                **BLIND_FACE)
     assert log[-1][4] == "done"
     assert [e.row_side for e in mission.row_ends] == [0, 1]
@@ -335,27 +346,24 @@ def test_row_end_map_guard() -> None:
 
 
 @pytest.mark.parametrize("drift_deg_per_m", [0.2, -0.3])
-def test_row_anchoring_keeps_the_turn_on_the_map_when_odometry_drifts(drift_deg_per_m: float,
-                                                                      rng: np.random.Generator) -> None:
+def test_learned_rows_keep_the_turn_on_the_row_when_odometry_drifts(drift_deg_per_m: float,
+                                                                     rng: np.random.Generator) -> None:
     """Odometry whose yaw drifts by 0.2-0.3 deg per metre: 20 m of row put it 1.2-1.8 m sideways (a 250 m row of
-    the endurance scenario drifted 1.2 m in the simulator).  With the anchoring the turn still enters the next
-    row and the mission ends; without it the robot enters far off the next side and never finds its face."""
+    the endurance scenario drifted 1.2 m in the simulator).  The row's line is learned in the same odometry, so
+    the turn planned from its end still enters the next side, with the row anchoring and without it."""
     drift = math.radians(drift_deg_per_m)
-    mission, log = run_mission([], rng, odom_yaw_drift_per_m=drift)
-    assert log[-1][4] == "done"
-    assert [e.row_side for e in mission.row_ends] == [0, 1]
-    assert mission.row_ends[1].progress_m == pytest.approx(ROW_LEN, abs=0.25)
-    side1 = np.array([FACE_B - r[2] for r in log if r[4] == "follow" and r[5] == 1 and 2.0 < r[1] < 18.0])
-    assert np.max(np.abs(side1 - 0.6)) < 0.05
-    assert abs(mission.correction.yaw_rad) > 0.5 * abs(drift) * ROW_LEN  # it did correct the drift
-    off = MissionConfig(sides=_sides(), anchor_length_m=None)
-    mission, log = run_mission([], rng, config=off, odom_yaw_drift_per_m=drift, duration_s=120.0)
-    assert log[-1][4] != "done"
+    for anchor in (10.0, None):
+        cfg = MissionConfig(plan=PLAN, anchor_length_m=anchor)
+        mission, log = run_mission([], rng, config=cfg, odom_yaw_drift_per_m=drift)
+        assert log[-1][4] == "done"
+        assert [e.row_side for e in mission.row_ends] == [0, 1]
+        side1 = np.array([FACE_B - r[2] for r in log if r[4] == "follow" and r[5] == 1 and 2.0 < r[1] < 18.0])
+        assert np.max(np.abs(side1 - 0.6)) < 0.05
 
 
 def test_to_map_applies_the_correction() -> None:
-    m = Mission(MissionConfig(sides=_sides()), RowAnchoring())
+    m = Mission(MissionConfig(plan=LONG_PLAN), RowAnchoring())
     p = Pose2D(1.0, 2.0, 0.3)
     assert m.to_map(p) == p  # no correction yet
     with pytest.raises(ConfigError):
-        MissionConfig(sides=_sides(), anchor_length_m=0.0)
+        MissionConfig(plan=LONG_PLAN, anchor_length_m=0.0)

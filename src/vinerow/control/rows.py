@@ -44,6 +44,7 @@ import numpy as np
 from vinerow.checks import check_choice, check_instance, check_positive
 from vinerow.config import RobotGeometry
 from vinerow.control.interface import ControlInputs, ControlOutput
+from vinerow.control.plan import BlockPlan, PlannedSide
 from vinerow.control.safety import SafetyConfig, obstacle_danger
 from vinerow.control.tracking import STEERING_MODES, TrackingConfig, TrackingController, curvature_limit_per_m
 from vinerow.errors import ConfigError, InputError
@@ -422,8 +423,13 @@ class RowEndDetector:
         self.last_seen: Pose2D | None = None
         self._prev: Pose2D | None = None
 
-    def update(self, pose: Pose2D, measured: bool, remaining_m: float | None = None) -> bool:
-        """``remaining_m``: known distance from the last measured pose to the side's end (None: unknown)."""
+    def update(self, pose: Pose2D, measured: bool, remaining_m: float | None = None,
+               uncertainty_m: float = 0.0) -> bool:
+        """``remaining_m``: expected distance from the last measured pose to the side's end (None: unknown).
+
+        ``uncertainty_m``: how far that expectation may be off (a plan's row length, a row learned before):
+        the guard then holds only while the end is more than ``max_early_end_m + uncertainty_m`` ahead.
+        """
         c = self.config
         if self._prev is not None:
             self.blind_m += pose_step(self._prev, pose)[0]
@@ -434,7 +440,8 @@ class RowEndDetector:
             return False
         if self.last_seen is None:
             return False
-        if c.max_early_end_m is not None and remaining_m is not None and remaining_m > c.max_early_end_m:
+        if c.max_early_end_m is not None and remaining_m is not None \
+                and remaining_m - uncertainty_m > c.max_early_end_m:
             return False  # the map says the end is still far ahead: a gap, or the camera cannot see the face
         if self.blind_m > c.threshold_m:
             return True
@@ -442,52 +449,187 @@ class RowEndDetector:
         return tol is not None and remaining_m is not None and remaining_m <= tol and self.blind_m > c.min_blind_m
 
 
+# --- rows learned while driving -----------------------------------------------------------------
+
+
+class LearnedLine:
+    """The followed face as the robot measured it: face points (map frame) and local straight fits.
+
+    Each accepted plane gives a face point, ``distance_m`` from the robot
+    along the wall's normal (the face's direction is the robot's yaw minus the
+    wall's heading); the points are averaged over every ``step_m`` of travel.
+    The line follows bends and curves: :meth:`fit` is a straight line through
+    only the last ``window_m`` of it.
+    """
+
+    def __init__(self, wall_side: WallSide, step_m: float = 0.25) -> None:
+        self.wall_side = wall_side
+        self.step_m = step_m
+        self.points: list[tuple[float, float]] = []
+        self.first: tuple[float, float] | None = None  # the first face point seen
+        self._sum = [0.0, 0.0]
+        self._n = 0
+        self._bin_m = 0.0
+
+    def add(self, pose: Pose2D, distance_m: float, heading_deg: float, moved_m: float) -> tuple[float, float]:
+        """Record the face point of one plane seen from ``pose`` (map frame) after ``moved_m``; return the point."""
+        phi = pose.yaw_rad - math.radians(heading_deg)
+        s = wall_side_sign(self.wall_side)
+        fx = pose.x_m + s * distance_m * math.sin(phi)
+        fy = pose.y_m - s * distance_m * math.cos(phi)
+        if self.first is None:
+            self.first = (fx, fy)
+        self._bin_m += moved_m
+        if self._n and self._bin_m >= self.step_m:
+            self.points.append((self._sum[0] / self._n, self._sum[1] / self._n))
+            self._sum, self._n, self._bin_m = [0.0, 0.0], 0, 0.0
+        self._sum[0] += fx
+        self._sum[1] += fy
+        self._n += 1
+        return fx, fy
+
+    def all_points(self) -> FloatArray:
+        """Every averaged point, the unfinished bin last, ``(N, 2)``."""
+        pts = list(self.points)
+        if self._n:
+            pts.append((self._sum[0] / self._n, self._sum[1] / self._n))
+        return np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+
+    @property
+    def length_m(self) -> float:
+        """Arc length of the measured face so far."""
+        pts = self.all_points()
+        return float(np.sum(np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 1])))) if len(pts) > 1 else 0.0
+
+    def fit(self, window_m: float, first: bool = False) -> tuple[FloatArray, FloatArray] | None:
+        """``(point, unit direction)`` of a straight fit through the last (``first``: the first) ``window_m``.
+
+        The direction points the way the robot drove; None with less than 1 m of face.
+        """
+        pts = self.all_points()
+        if first:
+            pts = pts[::-1]
+        if len(pts) < 2:
+            return None
+        step = np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 1]))
+        back = np.concatenate([[0.0], np.cumsum(step[::-1])])[::-1]  # arc length from each point to the last
+        inside = back <= window_m
+        sel = pts[inside]
+        if len(sel) < 2 or float(back[inside][0]) < min(1.0, window_m):
+            return None
+        centre = sel.mean(axis=0)
+        _, _, vt = np.linalg.svd(sel - centre, full_matrices=False)
+        u = vt[0]
+        if float((sel[-1] - sel[0]) @ u) < 0:
+            u = -u
+        if first:
+            u = -u
+        return centre, u / float(np.linalg.norm(u))
+
+
+def _local_side(centre: FloatArray, direction: FloatArray, wall_side: WallSide, distance_m: float) -> RowSide:
+    """A straight :class:`RowSide` through ``centre`` along ``direction`` (a learned line's local fit)."""
+    a, b = centre - direction, centre + direction
+    return RowSide((float(a[0]), float(a[1])), (float(b[0]), float(b[1])), wall_side, distance_m)
+
+
+def _left(u: FloatArray) -> FloatArray:
+    return np.array([-u[1], u[0]])
+
+
+def choose_turn(start: Pose2D, goal: Pose2D, headland_m: float, config: TurnConfig) -> Path:
+    """The headland turn from the row end to the next side's entry pose (the one place the manoeuvre is chosen).
+
+    Today: the Dubins path at ``config.radius_m`` (``headland_m``, the plan's
+    headland width, is not used yet); a headland-aware planner replaces this.
+    """
+    return dubins_path(start, goal, config.radius_m)
+
+
 # --- the mission --------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class MissionConfig:
-    """The row sides to visit, in order, and how to follow, end and turn."""
+    """The block plan to visit, and how to follow, end, turn and learn the rows."""
 
-    sides: tuple[RowSide, ...]
+    plan: BlockPlan
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     row_end: RowEndConfig = field(default_factory=RowEndConfig)
     turn: TurnConfig = field(default_factory=TurnConfig)
     enter_speed_mps: float = 0.3  # speed along a side's line before the camera sees its face
-    # row anchoring: while the face is seen, the odometry is corrected towards the map so that the robot's yaw and
-    # its offset from the side's line are what the camera measures (odometry drifts sideways with its yaw error:
-    # 1.2 m over a 250 m row in the simulator, enough to turn into the next row's canopy); the correction follows
-    # the measurement over this much travel (the face wiggles about the mapped line by up to ~0.1 m on 4-28 m
-    # wavelengths; odometry drifts by ~5 mm per metre); None: off
+    # row anchoring: while the face is seen, the odometry is corrected towards the learned line of the side so that
+    # the robot's yaw and offset from its last anchor_fit_m are what the camera measures; the correction follows
+    # the measurement over this much travel; None: off
     anchor_length_m: float | None = 10.0
+    anchor_fit_m: float = 4.0  # the learned line's straight fit the anchoring and the gap dead reckoning use
     # entering a side, the face fills the camera's view only after the robot has driven ~0.3 m along it; partial
     # planes (the pipeline's entry_min_coverage) are accepted before that and over this much of the side, so the
-    # robot measures the face, and corrects a map line that is off, before it reaches it (docs/control.md)
+    # robot measures the face before it reaches it (docs/control.md)
     entry_zone_m: float = 1.0
+    line_step_m: float = 0.25  # the learned line keeps one averaged face point per this much travel
+    turn_fit_m: float = 5.0  # the row's direction at its end: a straight fit through its last metres
+    # where a side's face really is across the block: the mean offset of its first metres from where it was
+    # expected (chained from side to side, so the far headland's transit does not carry the odometry's drift)
+    chain_fit_m: float = 2.0
+    # the robot enters a side this much further from where the plan puts its face than the set distance: a face
+    # closer than expected is the dangerous case and the blind one (the D435 sees nothing nearer than 0.175 m, the
+    # face 0.465 m from base_link), a farther one is seen up to 1.29 m (the crop's 1 m depth)
+    entry_offset_m: float = 0.1
+    # not seen yet that far past the side's expected start: the entry line moves away from the face, this much per
+    # metre driven, up to the plan's spacing tolerance (a face too close to see)
+    search_after_m: float = 0.5
+    search_rate: float = 0.25
 
     def __post_init__(self) -> None:
+        check_instance(self.plan, "MissionConfig.plan", BlockPlan)
         if self.anchor_length_m is not None:
             check_positive(self.anchor_length_m, "MissionConfig.anchor_length_m")
-        check_positive(self.entry_zone_m, "MissionConfig.entry_zone_m")
-        if not isinstance(self.sides, tuple) or not self.sides or not all(isinstance(s, RowSide) for s in self.sides):
-            raise ConfigError("MissionConfig.sides must be a non-empty tuple of RowSide")
-        for s in self.sides:
-            if s.wall_side != self.tracking.wall_side:
-                raise ConfigError(
-                    f"RowSide {s.name!r} has the wall on the {s.wall_side}, but the camera (tracking.wall_side) "
-                    f"looks {self.tracking.wall_side}"
-                )
-        check_positive(self.enter_speed_mps, "MissionConfig.enter_speed_mps")
+        for name in ("entry_zone_m", "enter_speed_mps", "anchor_fit_m", "line_step_m", "turn_fit_m",
+                     "chain_fit_m", "search_rate"):
+            check_positive(getattr(self, name), f"MissionConfig.{name}")
+        for name in ("entry_offset_m", "search_after_m"):
+            check_positive(getattr(self, name), f"MissionConfig.{name}", allow_zero=True)
+        if self.plan.first_face != self.tracking.wall_side:
+            raise ConfigError(f"plan.first_face is {self.plan.first_face!r}, but the camera (tracking.wall_side) "
+                              f"looks {self.tracking.wall_side}")
+
+    def sides(self) -> tuple[PlannedSide, ...]:
+        """The plan's row sides in visiting order, at the tracking distance."""
+        return self.plan.sides(self.tracking.d_des_m)
 
 
 @dataclass(frozen=True)
 class RowEnd:
-    """Where a row side's end was found: arc length along its face and the face point (odom frame)."""
+    """Where a row side's end was found (odometry / map frame of the mission).
+
+    ``progress_m``: the measured face's length, from where it was first seen
+    to the end (along the row); ``point_m``: the end's face point; ``seen_stamp_s``: when the face
+    was last seen; the end is ``beyond_m`` further along the row than the
+    robot was then.
+    """
 
     row_side: int
     progress_m: float
     point_m: tuple[float, float]
     detected_at: Pose2D
+    seen_stamp_s: float = math.nan
+    beyond_m: float = 0.0
+
+
+@dataclass
+class _Side:
+    """What the mission knows about one row side: the plan's, where it expected it, what it measured."""
+
+    planned: PlannedSide
+    line: RowSide  # the expected straight line (map frame), start at the expected start of the face
+    across: FloatArray  # the plan frame's +y in the map frame here (the direction the block's rows succeed in)
+    face_y_expected_m: float  # where the face was expected across the block
+    learned: LearnedLine
+    face_y_m: float | None = None  # where it was measured (chained)
+    length_prior: tuple[float, float] | None = None  # (expected length from the side's start, uncertainty)
+    end_prior: tuple[FloatArray, float] | None = None  # (expected end point in the map, uncertainty)
+    end_progress_m: float | None = None  # its length as measured: from the first sighting to the end found
 
 
 class MapAnchoring(Protocol):
@@ -510,11 +652,14 @@ class MapAnchoring(Protocol):
 
 
 class Mission:
-    """Follow each row side in turn: ``step(ControlInputs) -> ControlOutput`` (a ``RowController``).
+    """Follow each row side of a plan in turn: ``step(ControlInputs) -> ControlOutput`` (a ``RowController``).
 
     Needs ``inputs.pose`` (odometry) with every step; its outputs carry the
-    row side, the phase and ``reset_filter``.  ``anchoring`` corrects the
-    odometry towards the map while a face is seen (row anchoring,
+    row side, the phase and ``reset_filter``.  The plan frame is the first
+    pose it gets.  It learns each side's line from the camera while
+    following it, and looks for the next side where the plan's spacing puts
+    it from that line.  ``anchoring`` corrects the odometry towards the
+    learned line while a face is seen (row anchoring,
     ``estimation.localisation.RowAnchoring(config.anchor_length_m)``).
     """
 
@@ -533,26 +678,30 @@ class Mission:
         # with the gate, every later plane of the true face then "disagreed" with that dead reckoning, and the
         # robot stopped with "lost row" after some headland turns of the block scenario.  A single row's gap is
         # different: the state before it comes from metres of good planes.  The mission's gaps are guarded by the
-        # CV filter's chi-square gate, the partial-plane check, the map's row direction and the row-end detector.
+        # CV filter's chi-square gate, the partial-plane check, the learned row direction and the row-end detector.
         tracking = replace(tracking, reacquire=replace(tracking.reacquire, after_m=None))
         self.config = replace(config, tracking=tracking)
+        self.planned = self.config.sides()
         self.tracker = TrackingController(self.config.tracking)
         self.detector = RowEndDetector(self.config.row_end)
         self.anchoring = anchoring
         self.reset()
 
     def reset(self) -> None:
-        """Start the mission again from its first side, with no row anchoring."""
+        """Start the mission again from its first side, with no row anchoring and nothing learned."""
         self.tracker.reset()
         self.detector.reset()
         self.anchoring.reset()
         self.side_index: int | None = 0
         self.phase = MissionPhase.ENTER
         self.row_ends: list[RowEnd] = []
+        self.known: list[_Side] = []
+        self._origin: Pose2D | None = None
         self._follower: PathFollower | None = None
         self._enter_m = 0.0
         self._prev_pose: Pose2D | None = None
         self._last_s: float | None = None
+        self._seen_s = math.nan
         self._pending_reset = False
 
     @property
@@ -579,12 +728,85 @@ class Mission:
         return self.anchoring.correction
 
     def to_map(self, pose: Pose2D) -> Pose2D:
-        """An odometry pose in the map frame of the sides (with the row anchoring's correction)."""
+        """An odometry pose in the mission's map frame (with the row anchoring's correction)."""
         return self.anchoring.to_map(pose)
 
     @property
     def side(self) -> RowSide | None:
-        return None if self.side_index is None else self.config.sides[self.side_index]
+        """The expected line of the side being entered or followed (None when done)."""
+        if self.side_index is None or self.side_index >= len(self.known):
+            return None
+        return self.known[self.side_index].line
+
+    @property
+    def distance_m(self) -> float:
+        return self.config.tracking.d_des_m
+
+    # --- the plan in the map frame ---------------------------------------------------------------
+
+    def _plan_to_map(self, x_m: float, y_m: float) -> FloatArray:
+        o = self._origin
+        assert o is not None
+        c, sn = math.cos(o.yaw_rad), math.sin(o.yaw_rad)
+        p = self.to_map(Pose2D(o.x_m + c * x_m - sn * y_m, o.y_m + sn * x_m + c * y_m, o.yaw_rad))
+        return np.array([p.x_m, p.y_m])
+
+    def _first_side(self, odom: Pose2D) -> None:
+        """Side 0 from the start pose: its face ``distance_m`` to the camera's side, along the robot's heading."""
+        self._origin = odom
+        p = self.planned[0]
+        start = self._plan_to_map(0.0, p.face_y_m)
+        yaw = self.to_map(odom).yaw_rad
+        u = np.array([math.cos(yaw), math.sin(yaw)])
+        self.known.append(self._make_side(p, start, u, _left(u), p.face_y_m))
+
+    def _make_side(self, p: PlannedSide, start: FloatArray, u: FloatArray, across: FloatArray,
+                   face_y_m: float) -> _Side:
+        plan = self.config.plan
+        length = plan.row_length_m if plan.row_length_m is not None else 100.0
+        end = start + max(length, 1.0) * u
+        line = RowSide((float(start[0]), float(start[1])), (float(end[0]), float(end[1])),
+                       self.config.tracking.wall_side, self.distance_m, p.name)
+        side = _Side(p, line, across, face_y_m, LearnedLine(self.config.tracking.wall_side, self.config.line_step_m))
+        if plan.row_end_points is not None:
+            ends = [self._plan_to_map(*q) for q in plan.row_end_points[p.row]]
+            far = max(ends, key=lambda q: float((q - start) @ u))
+            side.end_prior = (far, plan.end_uncertainty_m)
+        elif plan.row_length_m is not None:
+            side.length_prior = (plan.row_length_m, plan.row_length_uncertainty_m)
+        elif self.known:
+            last = self.known[-1]
+            if last.end_progress_m is not None:  # rows of a block are about as long as their neighbours
+                side.length_prior = (last.end_progress_m, plan.row_length_uncertainty_m)
+        return side
+
+    def _measured_face_y(self, side: _Side) -> float:
+        """Where ``side``'s face is across the block: expected + the mean offset of its first ``chain_fit_m``."""
+        pts = side.learned.all_points()
+        if len(pts) == 0:
+            return side.face_y_expected_m
+        start = np.asarray(side.line.start_m)
+        along = (pts - start) @ side.line.direction
+        first = pts[along <= along.min() + self.config.chain_fit_m]
+        return side.face_y_expected_m + float(np.mean((first - start) @ side.across))
+
+    def _next_side(self, end_point: FloatArray, direction: FloatArray) -> _Side:
+        """The next side, where the plan puts it from the measured sides (``end_point``, ``direction``: this one's)."""
+        i = self.side_index
+        assert i is not None
+        cur = self.known[i]
+        cur.face_y_m = self._measured_face_y(cur)
+        nxt = self.planned[i + 1]
+        # the measured side nearest to it across the block, and the plan's spacing from there
+        ref = min(reversed(self.known), key=lambda s: abs(s.planned.face_y_m - nxt.face_y_m))
+        assert ref.face_y_m is not None
+        expected = ref.face_y_m + (nxt.face_y_m - ref.planned.face_y_m)
+        across = cur.planned.direction * _left(direction)
+        start = end_point + (expected - cur.face_y_m) * across
+        u = direction * float(nxt.direction * cur.planned.direction)
+        return self._make_side(nxt, start, u, across, expected)
+
+    # --- one step -----------------------------------------------------------------------------------
 
     def _measured(self, estimate: RowEstimate | None, wall: WallMeasurement | None) -> bool:
         if estimate is not None:
@@ -607,6 +829,21 @@ class Mission:
         dmax = t.handover_distance_m if max_distance_m is None else max_distance_m
         return abs(h) < hmax and abs(d - side.distance_m) < dmax
 
+    def _face_expected(self, estimate: RowEstimate | None, wall: WallMeasurement | None, pose: Pose2D,
+                       side: RowSide) -> bool:
+        """A nearly parallel face within the plan's spacing tolerance of where the side's face is expected."""
+        if not self._measured(estimate, wall):
+            return False
+        src = estimate if estimate is not None else wall
+        assert src is not None
+        if abs(src.heading_deg) >= self.config.turn.handover_heading_deg:
+            return False
+        phi = pose.yaw_rad - math.radians(src.heading_deg)
+        s = wall_side_sign(side.wall_side)
+        fx = pose.x_m + s * src.distance_m * math.sin(phi)
+        fy = pose.y_m - s * src.distance_m * math.cos(phi)
+        return abs(side.offset_m(fx, fy)) < self.config.plan.spacing_tolerance_m
+
     def _check(self, inputs: ControlInputs) -> Pose2D:
         """The odometry pose of a step, after the checks on it and on the stamp."""
         pose, stamp_s = inputs.pose, inputs.stamp_s
@@ -622,6 +859,8 @@ class Mission:
     def step(self, inputs: ControlInputs) -> ControlOutput:
         estimate, wall = inputs.estimate, inputs.wall
         odom = self._check(inputs)  # the tracker dead-reckons on the raw odometry (no jumps); the rest uses the map
+        if self._origin is None:
+            self._first_side(odom)
         moved = 0.0 if self._prev_pose is None else pose_step(self._prev_pose, odom)[0]
         self._prev_pose = odom
         pose = self.to_map(odom)
@@ -634,11 +873,10 @@ class Mission:
                                  StopCause.MISSION_COMPLETE, None, MissionPhase.DONE)
         i = self.side_index
         assert i is not None
-        face = self._face_seen(estimate, wall, side)
         if self.phase == MissionPhase.TURN:
             assert self._follower is not None
             fol = self._follower
-            if fol.remaining_m <= self.config.turn.handover_m and face:
+            if fol.remaining_m <= self.config.turn.handover_m and self._face_expected(estimate, wall, pose, side):
                 return self._begin_follow(inputs, pose, "turn done, face seen")
             if fol.remaining_m <= 1e-6:
                 self.phase = MissionPhase.ENTER
@@ -648,42 +886,76 @@ class Mission:
                 return self._out(cmd, Decision.TURN, f"headland turn ({fol.path.word}) into row side {i}: "
                                  f"{fol.remaining_m:.2f} m to go", MissionPhase.TURN)
         if self.phase == MissionPhase.ENTER:
-            self._enter_m += moved
-            if face:
-                return self._begin_follow(inputs, pose, "face seen")
-            limit = self.config.turn.entry_length_m + self.config.tracking.safety.max_blind_distance_m
-            if self._enter_m > limit:
-                self.phase = MissionPhase.STOPPED
-                return self._out(STOP_COMMAND, Decision.STOP, f"row side {i} not found after {self._enter_m:.1f} m: "
-                                 "stop", MissionPhase.STOPPED, StopCause.SIDE_NOT_FOUND)
-            s_now = side.progress_m(pose.x_m, pose.y_m)
-            target = side.line_point(s_now + self.config.turn.lookahead_m)
-            cmd = pure_pursuit(pose, float(target[0]), float(target[1]), self.config.enter_speed_mps,
-                               self.config.turn.max_curvature_per_m)
-            return self._out(cmd, Decision.SLOW, f"entering row side {i}: waiting for its face", MissionPhase.ENTER)
+            return self._enter(inputs, pose, moved, side, i)
         if self.phase == MissionPhase.STOPPED:
             return self._out(STOP_COMMAND, Decision.STOP, "stopped: row side not found", MissionPhase.STOPPED,
                              StopCause.SIDE_NOT_FOUND)
-        return self._follow(inputs, pose, moved, side, i)
+        return self._follow(inputs, pose, moved, self.known[i], i)
 
-    def _follow(self, inputs: ControlInputs, pose: Pose2D, moved: float, side: RowSide, i: int) -> ControlOutput:
-        """Phase ``follow``: the row end, the anchoring, then the tracking controller."""
-        wall = inputs.wall
+    def _enter(self, inputs: ControlInputs, pose: Pose2D, moved: float, side: RowSide, i: int) -> ControlOutput:
+        """Phase ``enter``: along the expected line until a face is seen within the plan's tolerance of it."""
+        self._enter_m += moved
+        if self._face_expected(inputs.estimate, inputs.wall, pose, side):
+            return self._begin_follow(inputs, pose, "face seen")
+        limit = self.config.turn.entry_length_m + self.config.tracking.safety.max_blind_distance_m
+        if self._enter_m > limit:
+            self.phase = MissionPhase.STOPPED
+            return self._out(STOP_COMMAND, Decision.STOP, f"row side {i} not found after {self._enter_m:.1f} m "
+                             f"within {self.config.plan.spacing_tolerance_m:g} m of where the plan puts it: stop",
+                             MissionPhase.STOPPED, StopCause.SIDE_NOT_FOUND)
+        s_now = side.progress_m(pose.x_m, pose.y_m)
+        target = self._entry_point(side, s_now + self.config.turn.lookahead_m, s_now)
+        cmd = pure_pursuit(pose, float(target[0]), float(target[1]), self.config.enter_speed_mps,
+                           self.config.turn.max_curvature_per_m)
+        return self._out(cmd, Decision.SLOW, f"entering row side {i}: waiting for its face", MissionPhase.ENTER)
+
+    def _entry_point(self, side: RowSide, s_m: float, progress_m: float) -> FloatArray:
+        """The point at ``s_m`` of the line the robot enters on: ``entry_offset_m`` out, more while it searches."""
+        c = self.config
+        extra = c.entry_offset_m + min(c.plan.spacing_tolerance_m,
+                                       c.search_rate * max(0.0, progress_m - c.search_after_m))
+        return side.line_point(s_m) + wall_side_sign(side.wall_side) * extra * side.left
+
+    def _row_direction(self, known: _Side) -> float:
+        """The row's direction in the odometry frame the tracker works in: the learned line's, else the expected."""
+        fit = known.learned.fit(self.config.anchor_fit_m)
+        heading = known.line.heading_rad if fit is None else math.atan2(fit[1][1], fit[1][0])
+        return heading - self.anchoring.theta_rad
+
+    def _remaining(self, known: _Side) -> tuple[float | None, float]:
+        """The expected distance from the last sighting to the side's end, and its uncertainty (None: no prior)."""
         seen = self.detector.last_seen
-        remaining = None
-        if seen is not None:
-            remaining = side.length_m - side.progress_m(seen.x_m, seen.y_m)
+        if seen is None:
+            return None, 0.0
+        if known.end_prior is not None:
+            point, sigma = known.end_prior
+            return float((point - np.array([seen.x_m, seen.y_m])) @ known.line.direction), sigma
+        first = known.learned.first
+        if known.length_prior is not None and first is not None:
+            length, sigma = known.length_prior
+            return length - float((np.array([seen.x_m, seen.y_m]) - first) @ known.line.direction), sigma
+        return None, 0.0
+
+    def _follow(self, inputs: ControlInputs, pose: Pose2D, moved: float, known: _Side, i: int) -> ControlOutput:
+        """Phase ``follow``: learn the line, the row end, the anchoring, then the tracking controller."""
+        wall = inputs.wall
+        side = known.line
+        remaining, sigma = self._remaining(known)
         # the row end is where the *face* was last seen: the raw plane, near the set distance and parallel
         # (planes of the canopy's end face or of posts at the row end do not count, however the filter took them)
         face_now = self._face_seen(None, wall, side, self.config.row_end.face_heading_deg,
                                    self.config.row_end.face_distance_m) if wall is not None else False
-        ended = self.detector.update(pose, face_now, remaining)
+        ended = self.detector.update(pose, face_now, remaining, sigma)
         if ended:
             return self._row_end(pose)
-        if face_now:
-            self.anchoring.observe(pose, side, inputs.estimate, moved)
-            # the map's row in the odometry frame
-            self.tracker.set_row_direction(side.heading_rad - self.anchoring.theta_rad)
+        if face_now and wall is not None:
+            self._seen_s = inputs.stamp_s
+            known.learned.add(pose, wall.distance_m, wall.heading_deg, moved)
+            fit = known.learned.fit(self.config.anchor_fit_m)
+            if fit is not None and known.learned.length_m >= self.config.anchor_fit_m:
+                local = _local_side(fit[0], fit[1], side.wall_side, side.distance_m)
+                self.anchoring.observe(pose, local, inputs.estimate, moved)
+            self.tracker.set_row_direction(self._row_direction(known))
         out = self.tracker.step(inputs)
         return self._out(out.command, out.decision, f"row side {i}: {out.reason}", MissionPhase.FOLLOW, out.cause)
 
@@ -693,31 +965,43 @@ class Mission:
         self.detector.reset()
         self.detector.update(pose, True)
         self.tracker.reset()
-        side = self.side
-        if side is not None:
-            # gaps: dead-reckon along the mapped side (in the odometry frame the tracker works in)
-            self.tracker.set_row_direction(side.heading_rad - self.anchoring.theta_rad)
+        i = self.side_index
+        if i is not None:
+            # gaps: dead-reckon along the expected side (in the odometry frame the tracker works in)
+            self.tracker.set_row_direction(self._row_direction(self.known[i]))
         out = self.tracker.step(inputs)
         return self._out(out.command, out.decision, f"row side {self.side_index}: {why}; {out.reason}",
                          MissionPhase.FOLLOW, out.cause)
 
     def _row_end(self, pose: Pose2D) -> ControlOutput:
         i = self.side_index
-        side = self.side
         assert i is not None
-        assert side is not None
+        known = self.known[i]
         seen = self.detector.last_seen or pose
-        s_end = side.progress_m(seen.x_m, seen.y_m) + self.config.row_end.end_offset_m
-        self.row_ends.append(RowEnd(i, s_end, side.face_point(s_end), pose))
-        if i + 1 >= len(self.config.sides):
+        offset = self.config.row_end.end_offset_m
+        fit = known.learned.fit(self.config.turn_fit_m)
+        centre, u = (np.asarray(known.line.start_m), known.line.direction) if fit is None else fit
+        seen_xy = np.array([seen.x_m, seen.y_m])
+        # the face point beside the last sighting, plus the offset along the row
+        face_seen = centre + float((seen_xy - centre) @ u) * u
+        end_point = face_seen + offset * u
+        # the face's length: from where it was first seen to its end
+        first = known.learned.first
+        s_end = (float((end_point - np.asarray(first)) @ known.line.direction) if first is not None
+                 else known.line.progress_m(float(end_point[0]), float(end_point[1])))
+        known.end_progress_m = s_end
+        self.row_ends.append(RowEnd(i, s_end, (float(end_point[0]), float(end_point[1])), pose, self._seen_s,
+                                    offset))
+        if i + 1 >= len(self.planned):
             self.side_index = None
             self.phase = MissionPhase.DONE
             return ControlOutput(STOP_COMMAND, Decision.STOP, f"row side {i} ended at {s_end:.2f} m: mission complete",
                                  StopCause.MISSION_COMPLETE, None, MissionPhase.DONE)
-        nxt = self.config.sides[i + 1]
-        entry = nxt.line_point(-self.config.turn.entry_length_m)
-        goal = Pose2D(float(entry[0]), float(entry[1]), nxt.heading_rad)
-        path = dubins_path(pose, goal, self.config.turn.radius_m)
+        nxt = self._next_side(end_point, u)
+        self.known.append(nxt)
+        entry = self._entry_point(nxt.line, -self.config.turn.entry_length_m, -self.config.turn.entry_length_m)
+        goal = Pose2D(float(entry[0]), float(entry[1]), nxt.line.heading_rad)
+        path = choose_turn(pose, goal, self.config.plan.headland_m, self.config.turn)
         self._follower = PathFollower(path, self.config.turn)
         self.side_index = i + 1
         self.phase = MissionPhase.TURN

@@ -21,6 +21,7 @@ and runs the closed loop; it is what ``vinerow sim`` calls.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -28,11 +29,12 @@ from typing import Any
 
 import numpy as np
 
+from vinerow.control.plan import BlockPlan
 from vinerow.control.rows import MissionConfig
 from vinerow.control.tracking import TrackingConfig
 from vinerow.errors import ConfigError
 from vinerow.pipeline import CONTROLLERS, FILTERS, PipelineConfig, RowPipeline
-from vinerow.records import ControllerName, FilterName, WallSide
+from vinerow.records import ControllerName, FilterName
 from vinerow.sim.camera import CameraConfig
 from vinerow.sim.loop import FrameHook, LoopConfig, ProgressCallback, SimResult, run_closed_loop
 from vinerow.sim.metrics import (
@@ -46,8 +48,8 @@ from vinerow.sim.metrics import (
 from vinerow.sim.world import CanopySpec, Face, World, WorldSpec, block_spec
 
 __all__ = [
-    "COMPARE_SUITE", "SCENARIOS", "Scenario", "block_faces", "block_sides", "build_pipeline", "get_scenario",
-    "run_scenario",
+    "COMPARE_SUITE", "SCENARIOS", "Scenario", "block_faces", "build_pipeline", "get_scenario", "run_scenario",
+    "scenario_plan",
 ]
 
 @dataclass(frozen=True)
@@ -147,10 +149,11 @@ def get_scenario(name: str) -> Scenario:
 
 
 def build_pipeline(controller: str, filter_name: str, speed_mps: float | None, world: World,
-                   rng: np.random.Generator, mission: bool = False) -> RowPipeline:
+                   rng: np.random.Generator, mission: bool = False, plan: BlockPlan | None = None) -> RowPipeline:
     """A RowPipeline for a controller and filter name (``pipeline.CONTROLLERS``, ``FILTERS``), at the world's distance.
 
-    ``mission`` (or a controller that needs a map) runs the whole-block mission over :func:`block_sides`.
+    ``mission`` (or a controller that needs a map) runs the whole-block mission from ``plan``
+    (None: :func:`scenario_plan`, the plan a user would write for the world); the world's faces stay here.
     """
     d_des = world.spec.follow.distance_m
     base = PipelineConfig()
@@ -164,44 +167,69 @@ def build_pipeline(controller: str, filter_name: str, speed_mps: float | None, w
     if mission or CONTROLLERS.needs_map(controller):
         name = controller if CONTROLLERS.needs_map(controller) else ControllerName.MISSION
         config = PipelineConfig(filter=filter_name, thesis_controller=thesis_c, tracking=tracking, controller=name,
-                                mission=_mission_config(world, tracking))
+                                mission=_mission_config(plan if plan is not None else scenario_plan(world),
+                                                        tracking))
     else:
         config = PipelineConfig(filter=filter_name, thesis_controller=thesis_c, tracking=tracking,
                                 controller=controller)
     return RowPipeline(config, rng)
 
 
-def block_faces(world: World) -> list[Face]:
-    """Every canopy face of the block in visiting order for a right-looking camera.
+def scenario_plan(world: World) -> BlockPlan:
+    """The plan a user would write for ``world`` (``plans.plan_from_world``: count, spacing, headland, no ends)."""
+    from vinerow.sim.scenarios.plans import plan_from_world
 
-    Row 0's left face forwards, row 1's right face backwards in the same
-    alley, row 1's left face forwards, ..., the last row's left (outer) face,
-    then row 0's right (outer) face, reached through the far headland.
+    return plan_from_world(world, world.start_pose(along_m=0.0))
+
+
+def block_faces(world: World, plan: BlockPlan | None = None) -> list[Face]:
+    """The true canopy face of each of ``plan``'s row sides, in visiting order (the simulator's side only).
+
+    For the built-in block and its derived plan (``plan=None``: :func:`scenario_plan`): row 0's left face
+    forwards, row 1's right face backwards in the same alley, row 1's left face forwards, ..., the last row's
+    left (outer) face, then row 0's right (outer) face, reached through the far headland.
     """
-    n = len(world.spec.rows)
-    order = [world.face(0, "left")]
-    for r in range(1, n):
-        order += [world.face(r, "right"), world.face(r, "left")]
-    order.append(world.face(0, "right"))
-    return order
+    from vinerow.sim.scenarios.plans import plan_faces
+
+    return plan_faces(world, plan if plan is not None else scenario_plan(world), world.start_pose(along_m=0.0))
 
 
-def block_sides(world: World) -> tuple[Any, ...]:
-    """The faces of :func:`block_faces` as ``control.rows.RowSide`` lines (face endpoints, driving order)."""
-    from vinerow.control.rows import RowSide
+def _plan_faces(world: World, plan: BlockPlan | None) -> tuple[list[Face], list[bool]]:
+    """The true faces of the plan's sides and whether each is driven from its first point (simulator's side)."""
+    from vinerow.sim.scenarios.plans import face_forward
 
-    d = world.spec.follow.distance_m
-    sides = []
-    for f in block_faces(world):
-        a, b = f.xy[0], f.xy[-1]
-        start, end = (a, b) if f.side == "left" else (b, a)
-        sides.append(RowSide((float(start[0]), float(start[1])), (float(end[0]), float(end[1])), WallSide.RIGHT, d,
-                             f.name))
-    return tuple(sides)
+    used = plan if plan is not None else scenario_plan(world)
+    start = world.start_pose(along_m=0.0)
+    faces = block_faces(world, used)
+    planned = used.sides(world.spec.follow.distance_m)
+    return faces, [face_forward(f, start, p.direction) for f, p in zip(faces, planned, strict=True)]
 
 
-def _mission_config(world: World, tracking: TrackingConfig) -> MissionConfig:
-    return MissionConfig(sides=block_sides(world), tracking=tracking)
+def _row_end_errors(result: SimResult, faces: list[Face], forward: list[bool], distance_m: float,
+                    ends: Any) -> dict[int, float]:
+    """Per side: (true progress along its face at the last sighting + ``beyond_m``) minus the face's length."""
+    from vinerow.sim.metrics import face_errors
+
+    out: dict[int, float] = {}
+    t = np.asarray(result.t, dtype=np.float64)
+    for end in ends:
+        i = int(end.row_side)
+        if not (0 <= i < len(faces)) or not len(t):
+            continue
+        stamp = float(getattr(end, "seen_stamp_s", math.nan))
+        k = int(np.argmin(np.abs(t - stamp))) if math.isfinite(stamp) else len(t) - 1
+        x, y, yaw = (np.asarray([getattr(result, a)[k]], dtype=np.float64) for a in ("x", "y", "yaw"))
+        err = face_errors(faces[i], x, y, yaw, distance_m, forward[i])
+        length = float(faces[i].s_m[-1])
+        along = float(err.along_m[0])
+        progress = along if forward[i] else length - along
+        out[i] = progress + float(getattr(end, "beyond_m", 0.0)) - length
+    return out
+
+
+def _mission_config(plan: BlockPlan, tracking: TrackingConfig) -> MissionConfig:
+    """The mission's settings from the plan only: it learns the rows' lines while it drives."""
+    return MissionConfig(plan=plan, tracking=tracking)
 
 
 def run_scenario(
@@ -216,8 +244,12 @@ def run_scenario(
     full_frames: bool = False,
     progress: ProgressCallback | None = None,
     frame_hook: FrameHook | None = None,
+    plan: BlockPlan | None = None,
 ) -> SimResult:
-    """Build everything for a scenario (or a user's ``world``) and run the closed loop."""
+    """Build everything for a scenario (or a user's ``world``) and run the closed loop.
+
+    ``plan``: a mission's block plan (None: the plan a user would write, :func:`scenario_plan`).
+    """
     from vinerow.sim.robot import SimRobot, SimRobotConfig
     from vinerow.vehicle.arbiter import Arbiter
 
@@ -227,7 +259,9 @@ def run_scenario(
     mission = sc.mission or (controller is not None and CONTROLLERS.needs_map(controller))
     ctrl = controller if controller is not None and not CONTROLLERS.needs_map(controller) else sc.controller
     filt = filter_name or sc.filter
-    pipeline = build_pipeline(ctrl, filt, speed_mps, w, np.random.default_rng([seed, 1]), mission=mission)
+    used_plan = (plan if plan is not None else scenario_plan(w)) if mission else None
+    pipeline = build_pipeline(ctrl, filt, speed_mps, w, np.random.default_rng([seed, 1]), mission=mission,
+                              plan=used_plan)
     start = w.start_pose(along_m=sc.start_along_m)
     cfg = LoopConfig(camera=camera or sc.camera, max_time_s=max_time_s or sc.max_time_s, full_frames=full_frames)
     robot = SimRobot(SimRobotConfig(geometry=cfg.geometry), start=start, rng=np.random.default_rng([seed, 2]))
@@ -239,11 +273,13 @@ def run_scenario(
     result.metrics["controller"] = ControllerName.MISSION if mission else ctrl
     result.metrics["filter"] = filt
     if mission:
-        _mission_metrics(result, w, pipeline)
+        _mission_metrics(result, w, pipeline, used_plan)
+        result.metrics["plan"] = {"source": "derived from the world" if plan is None else "given",
+                                  **(used_plan.to_dict() if used_plan is not None else {})}
     return result
 
 
-def _mission_metrics(result: SimResult, world: World, pipeline: RowPipeline) -> None:
+def _mission_metrics(result: SimResult, world: World, pipeline: RowPipeline, plan: BlockPlan | None = None) -> None:
     """Per row side coverage, RMS, time, entry error and where its end was found; the mission's interventions.
 
     Per side (``metrics["row_sides"]``, :func:`vinerow.sim.metrics.row_side_metrics`
@@ -257,17 +293,19 @@ def _mission_metrics(result: SimResult, world: World, pipeline: RowPipeline) -> 
     ``min_coverage``, ``max_row_end_error_m``, ``max_entry_lateral_error_m``,
     ``stops`` (every stop that is not "mission complete"), ``interventions``
     (collisions + false row ends + those stops) and ``interventions_by_kind``.
+
+    The sides are ``plan``'s (None: :func:`scenario_plan`), met with the true
+    faces (:func:`block_faces`).  A declared end is judged where the robot
+    truly was when it last saw the face, plus the distance the mission put the
+    end beyond that sighting (``RowEnd.beyond_m``), not in the mission's own
+    odometry frame.
     """
-    faces = block_faces(world)
-    sides = block_sides(world)
-    per_side, lat, head = row_side_metrics(faces, [f.side == "left" for f in faces], world.spec.follow.distance_m,
+    faces, forward = _plan_faces(world, plan)
+    per_side, lat, head = row_side_metrics(faces, forward, world.spec.follow.distance_m,
                                            result.t, result.x, result.y, result.yaw, result.extra["row_side"],
                                            result.extra["phase"])
-    end_errors: dict[int, float] = {}
-    for end in getattr(pipeline.controller, "row_ends", []):  # only the mission controller finds row ends
-        i = int(end.row_side)
-        if 0 <= i < len(per_side):
-            end_errors[i] = float(end.progress_m) - float(sides[i].length_m)
+    end_errors = _row_end_errors(result, faces, forward, world.spec.follow.distance_m,
+                                 getattr(pipeline.controller, "row_ends", []))  # only the mission finds row ends
     per_side = mark_row_ends(per_side, end_errors)
     result.metrics["row_sides"] = per_side
     result.metrics["row_sides_done"] = sum(1 for s in per_side if s["coverage"] > 0)
