@@ -97,3 +97,61 @@ def test_core_has_no_sleep_or_wall_clock() -> None:
             if needle in text:
                 bad.append(f"{path.relative_to(SRC)} uses {needle}")
     assert not bad, "\n".join(bad)
+
+
+def _annotation_names(node: ast.AST | None) -> set[str]:
+    """Every name and attribute in an annotation (strings, as under ``from __future__ import annotations``, parsed)."""
+    if node is None:
+        return set()
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return _annotation_names(ast.parse(node.value, mode="eval").body)
+    return {n.id for n in ast.walk(node) if isinstance(n, ast.Name)} | {
+        n.attr for n in ast.walk(node) if isinstance(n, ast.Attribute)}
+
+
+TRUTH_TYPES = {"World", "Face", "WorldSpec", "RowSpec"}
+
+
+def test_no_truth_reaches_control_or_estimation() -> None:
+    """Nothing under control/ or estimation/ imports the simulator or takes a World or a Face (issue 14).
+
+    Controllers, filters and the mission get only sensors, odometry and a plan: no parameter, return value or
+    field of theirs is annotated with the simulator's world types, and none is called ``world``.
+    """
+    bad = []
+    for path in SRC.rglob("*.py"):
+        if _unit(path) not in ("control", "estimation"):
+            continue
+        where = path.relative_to(SRC)
+        for name, line in _imports(path):
+            if name.startswith("vinerow.sim"):
+                bad.append(f"{where}:{line} imports {name}")
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                args = [*node.args.posonlyargs, *node.args.args, *node.args.kwonlyargs]
+                args += [a for a in (node.args.vararg, node.args.kwarg) if a is not None]
+                for a in args:
+                    if _annotation_names(a.annotation) & TRUTH_TYPES or a.arg in ("world", "face", "faces"):
+                        bad.append(f"{where}:{node.lineno} {node.name}({a.arg}) takes the simulator's world")
+                if _annotation_names(node.returns) & TRUTH_TYPES:
+                    bad.append(f"{where}:{node.lineno} {node.name} returns the simulator's world")
+            elif isinstance(node, ast.AnnAssign) and _annotation_names(node.annotation) & TRUTH_TYPES:
+                bad.append(f"{where}:{node.lineno} a field annotated with the simulator's world")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_mission_factory_gets_only_the_plan() -> None:
+    """The pipeline builds the mission from ``PipelineConfig.mission``: a MissionConfig of a plan and settings.
+
+    No field of MissionConfig or BlockPlan holds the simulator's world, a face, or a mapped row line.
+    """
+    import dataclasses
+
+    from vinerow.control.plan import BlockPlan
+    from vinerow.control.rows import MissionConfig
+
+    assert {f.name: f.type for f in dataclasses.fields(MissionConfig)}["plan"] == "BlockPlan"
+    for cls in (MissionConfig, BlockPlan):
+        for f in dataclasses.fields(cls):
+            names = _annotation_names(ast.Constant(f.type) if isinstance(f.type, str) else None)
+            assert not names & (TRUTH_TYPES | {"RowSide"}), f"{cls.__name__}.{f.name}: {f.type}"

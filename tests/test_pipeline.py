@@ -11,7 +11,8 @@ import pytest
 from support import wall
 from vinerow.config import CameraMount
 from vinerow.control.interface import ControlInputs, ControlOutput
-from vinerow.control.rows import Mission, MissionConfig, RowSide
+from vinerow.control.plan import BlockPlan
+from vinerow.control.rows import Mission, MissionConfig
 from vinerow.control.safety import SafetyConfig
 from vinerow.control.tracking import TrackingConfig, TrackingController
 from vinerow.errors import ConfigError, InputError
@@ -150,8 +151,8 @@ def test_absurd_wall_is_kept_from_the_filter_and_reported() -> None:
 
 
 def test_mission_controller_needs_a_pose() -> None:
-    side = RowSide((0.0, 0.0), (20.0, 0.0))
-    pipe = RowPipeline(PipelineConfig(filter="cv", controller="mission", mission=MissionConfig(sides=(side,))))
+    plan = BlockPlan(rows=1, spacing_m=2.5, headland_m=6.0)
+    pipe = RowPipeline(PipelineConfig(filter="cv", controller="mission", mission=MissionConfig(plan=plan)))
     res = pipe.process_wall(wall(0.6, 0.0), 0.0, pose=Pose2D(0.0, 0.6, 0.0))
     assert res.row_side == 0
     assert res.phase == "follow"
@@ -246,7 +247,7 @@ def test_entering_a_side_the_mission_takes_the_face_start_in_a_partial_plane() -
     """0.1 m before the face starts, the face fills ~40 % of the view: a measurement while entering, not later."""
     pose = Pose2D(-0.1, 0.0, 0.0)
     cloud = canopy_cloud(pose, [(0.0, 10.0)])
-    mission = MissionConfig(sides=(RowSide((0.0, CANOPY_Y_M[1]), (10.0, CANOPY_Y_M[1])),))
+    mission = MissionConfig(plan=BlockPlan(rows=1, spacing_m=2.5, headland_m=6.0))  # the face 0.6 m to the right
     pipe = RowPipeline(PipelineConfig(filter="cv", controller="mission", mission=mission))
     assert isinstance(pipe.controller, Mission)
     assert pipe.controller.entering  # a mission starts by entering its first side
@@ -362,13 +363,13 @@ def test_registries_refuse_unknown_and_duplicate_names(straight: str) -> None:
 
 def test_the_factories_apply_the_filters_tweak() -> None:
     """With the thesis filter (covariance not in physical units) the tracking controllers do not slow on sigma."""
-    sides = (RowSide((0.0, 0.0), (10.0, 0.0)),)
+    plan = BlockPlan(rows=1, spacing_m=2.5, headland_m=6.0)
     for filt, sigma in ((FilterName.THESIS, None), (FilterName.CV, TrackingConfig().slow_sigma_m)):
         tracking = RowPipeline(PipelineConfig(controller=ControllerName.TRACKING, filter=filt)).controller
         assert isinstance(tracking, TrackingController)
         assert tracking.config.slow_sigma_m == sigma
         mission = RowPipeline(PipelineConfig(controller=ControllerName.MISSION, filter=filt,
-                                             mission=MissionConfig(sides=sides))).controller
+                                             mission=MissionConfig(plan=plan))).controller
         assert isinstance(mission, Mission)
         assert mission.tracker.config.slow_sigma_m == sigma
     assert RowPipeline(PipelineConfig(filter=FilterName.NONE)).filter is None

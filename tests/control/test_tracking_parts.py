@@ -165,10 +165,10 @@ def test_reacquire_after_none_is_no_gate_and_zero_is_refused() -> None:
 
 
 def test_the_mission_switches_the_reacquisition_gate_off() -> None:
-    from vinerow.control.rows import Mission, MissionConfig, RowSide
+    from vinerow.control.plan import BlockPlan
+    from vinerow.control.rows import Mission, MissionConfig
     from vinerow.estimation.localisation import RowAnchoring
 
-    side = RowSide((0.0, 0.0), (10.0, 0.0))
-    mission = Mission(MissionConfig(sides=(side,)), RowAnchoring())
+    mission = Mission(MissionConfig(plan=BlockPlan(rows=1, spacing_m=2.5, headland_m=6.0)), RowAnchoring())
     assert mission.tracker.config.reacquire.after_m is None
     assert TrackingConfig().reacquire.after_m == 0.1  # a single row keeps the gate

@@ -13,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vinerow.control.interface import ControlInputs, ControlOutput
-from vinerow.control.rows import Mission, MissionConfig, RowSide
+from vinerow.control.plan import BlockPlan
+from vinerow.control.rows import Mission, MissionConfig
 from vinerow.control.safety import SafetyConfig, Watchdog
 from vinerow.control.tracking import TrackingController
 from vinerow.errors import InputError
@@ -215,7 +216,7 @@ def _lost_row() -> tuple[str, StopCause | None]:
 
 
 def _not_found() -> ControlOutput:
-    m = Mission(MissionConfig(sides=(RowSide((0.0, 0.0), (10.0, 0.0)),)), RowAnchoring())
+    m = Mission(MissionConfig(plan=BlockPlan(rows=1, spacing_m=2.5, headland_m=6.0)), RowAnchoring())
     out = None
     for k in range(200):  # drive along the line, never seeing the face
         out = m.step(ControlInputs(None, None, 0.1 * k, pose=Pose2D(0.1 * k, 0.6, 0.0)))
@@ -311,7 +312,7 @@ def test_mission_summary_bad_input() -> None:
 
 def test_mission_metrics_on_a_synthetic_run(world: World) -> None:
     """_mission_metrics on a made-up block run: row 0 left forwards, then row 1 right backwards, ended early."""
-    from vinerow.sim.scenarios import _mission_metrics, block_faces, block_sides
+    from vinerow.sim.scenarios import _mission_metrics, block_faces
 
     faces = block_faces(world)
     assert [f.name for f in faces] == ["row0.left", "row1.right", "row1.left", "row0.right"]
@@ -334,9 +335,10 @@ def test_mission_metrics_on_a_synthetic_run(world: World) -> None:
                     lateral_error_m=np.zeros(n), heading_error_deg=np.zeros(n), along_m=np.zeros(n),
                     in_row=np.ones(n, dtype=bool), collisions=[], end_reason="stopped", metrics={},
                     extra={"row_side": row_side, "phase": phase, "cause": cause})
-    sides = block_sides(world)
-    ends = [SimpleNamespace(row_side=0, progress_m=sides[0].length_m + 0.1),
-            SimpleNamespace(row_side=1, progress_m=sides[1].length_m - 2.5)]  # a gap taken for the end
+    # each end judged at the true pose of its last sighting: side 0 at x = 10 (its end) and 0.1 m beyond;
+    # side 1 at x = 2.5, 7.5 m into it (a gap taken for the end)
+    ends = [SimpleNamespace(row_side=0, seen_stamp_s=float(t[100]), beyond_m=0.1),
+            SimpleNamespace(row_side=1, seen_stamp_s=float(t[101 + 75]), beyond_m=0.0)]
     _mission_metrics(res, world, SimpleNamespace(controller=SimpleNamespace(row_ends=ends)))
     m = res.metrics
     rs = m["row_sides"]

@@ -134,12 +134,10 @@ def test_thesis_chain_runs(short_world: World) -> None:
 
 
 def test_block_mission_reports_row_sides() -> None:
-    from vinerow.sim.scenarios import block_faces, block_sides
+    from vinerow.sim.scenarios import block_faces
 
     w = World.from_spec(block_spec(seed=5, rows=2, length_m=6.0))
     assert [f.name for f in block_faces(w)] == ["row0.left", "row1.right", "row1.left", "row0.right"]
-    sides = block_sides(w)
-    assert sides[1].start_m[0] == pytest.approx(6.0)  # row 1's right face is driven from its end back
     res = run_scenario("block", world=w, max_time_s=45.0, camera=SMALL)
     m = res.metrics
     assert m["controller"] == "mission"

@@ -43,7 +43,7 @@ def test_pipeline_tracking_override_reaches_the_missions_tracking() -> None:
     cfg = _pipeline_config(built, {"pipeline.tracking.speed_mps": 0.25})
     assert cfg.tracking.speed_mps == 0.25
     assert cfg.mission.tracking.speed_mps == 0.25
-    assert cfg.mission.sides == built.mission.sides
+    assert cfg.mission.plan == built.mission.plan
 
 
 def _raises_vinerow(params: dict[str, Any]) -> dict[str, Any]:

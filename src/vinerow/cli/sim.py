@@ -50,6 +50,7 @@ examples:
   vinerow sim --scenario curved --controller tracking --filter cv --speed 0.5 --seed 3 --out runs/curved
   vinerow sim --world my_block.json --json
   vinerow sim --scenario block --controller mission   # whole block (row ends, headland turns)
+  vinerow sim --scenario block --world W.json --plan P.yaml   # a mission from a user's plan
 
 --out DIR writes trajectory.csv (t,x,y,yaw,mode,... ground truth, world frame), world.json (the world
 with every canopy face polyline and the followed face), metrics.json, trajectory.png,
@@ -80,6 +81,9 @@ def register(subparsers: Any) -> None:
                         "stderr is a terminal)")
     p.add_argument("--world", type=existing_file, default=None, metavar="FILE",
                    help="a world file (JSON, docs/world-format.md) instead of the scenario's world")
+    p.add_argument("--plan", type=existing_file, default=None, metavar="FILE",
+                   help="the block plan of a mission (JSON or YAML, docs/plan-format.md); default: the plan a user "
+                        "would write for the world (rows, spacing to 0.1 m, headland; no end points)")
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="thesis | tracking | mission (tracking with row ends and headland turns over every row "
                         "side; default: the scenario's)")
@@ -127,12 +131,14 @@ def run(args: argparse.Namespace) -> int:
         what = f"scenario {args.scenario!r}" if scenario.mission else f"--controller {args.controller}"
         raise InputError(f"--baseline: the thesis chain follows one row side; {what} is a whole-block mission")
     warn_speed_above_limit("sim", args.speed)
+    mission = scenario.mission or CONTROLLERS.needs_map(args.controller or "")
+    plan = _plan(args.plan, mission)
     world = _load_world(args.world, load_world) if args.world is not None else None
     out_dir: Path | None = args.out if args.out is not None else (None if args.json else DEFAULT_OUT)
     if out_dir is not None:
         check_out_dir(out_dir)
     compile_notice("sim")
-    result = _simulate(args, world, args.controller, args.filter, "simulating")
+    result = _simulate(args, world, args.controller, args.filter, "simulating", plan)
     baseline = _simulate(args, world, *BASELINE, "baseline") if args.baseline else None
     paths: dict[str, Path] = {}
     if out_dir is not None:  # all files or none: staged, then renamed into place, metrics.json last
@@ -159,8 +165,22 @@ def run(args: argparse.Namespace) -> int:
     return 1 if result.metrics.get("collisions", 0) else 0
 
 
+def _plan(path: Path | None, mission: bool) -> Any:
+    """The ``--plan`` file's plan (refused for a single-row run); None, said on stderr, for a mission without one."""
+    if path is None:
+        if mission:
+            print("vinerow sim: no --plan: the mission runs on the plan a user would write for the world (rows, "
+                  "spacing rounded to 0.1 m, headland width; no end points, no row length)", file=sys.stderr)
+        return None
+    if not mission:
+        raise InputError("--plan: only a whole-block mission follows a plan (--scenario block, --controller mission)")
+    from vinerow.io.plan import load_plan
+
+    return load_plan(path)
+
+
 def _simulate(args: argparse.Namespace, world: Any, controller: str | None, filter_name: str | None,
-              label: str) -> Any:
+              label: str, plan: Any = None) -> Any:
     """One closed-loop run of ``args.scenario`` with a progress bar (percent of the simulated time, ETA)."""
     from vinerow.sim.scenarios import run_scenario
 
@@ -179,7 +199,7 @@ def _simulate(args: argparse.Namespace, world: Any, controller: str | None, filt
     try:
         return run_scenario(args.scenario, seed=args.seed, controller=controller, filter_name=filter_name,
                             speed_mps=args.speed, world=world, max_time_s=args.max_time,
-                            full_frames=args.full_frames, progress=progress)
+                            full_frames=args.full_frames, progress=progress, plan=plan)
     finally:
         if bar is not None:
             bar.close()

@@ -194,11 +194,10 @@ def block_faces(world: World, plan: BlockPlan | None = None) -> list[Face]:
     return plan_faces(world, plan if plan is not None else scenario_plan(world), world.start_pose(along_m=0.0))
 
 
-def _plan_faces(world: World, plan: BlockPlan | None) -> tuple[list[Face], list[bool]]:
+def _plan_faces(world: World, used: BlockPlan) -> tuple[list[Face], list[bool]]:
     """The true faces of the plan's sides and whether each is driven from its first point (simulator's side)."""
     from vinerow.sim.scenarios.plans import face_forward
 
-    used = plan if plan is not None else scenario_plan(world)
     start = world.start_pose(along_m=0.0)
     faces = block_faces(world, used)
     planned = used.sides(world.spec.follow.distance_m)
@@ -273,9 +272,7 @@ def run_scenario(
     result.metrics["controller"] = ControllerName.MISSION if mission else ctrl
     result.metrics["filter"] = filt
     if mission:
-        _mission_metrics(result, w, pipeline, used_plan)
-        result.metrics["plan"] = {"source": "derived from the world" if plan is None else "given",
-                                  **(used_plan.to_dict() if used_plan is not None else {})}
+        _mission_metrics(result, w, pipeline, plan)
     return result
 
 
@@ -294,13 +291,17 @@ def _mission_metrics(result: SimResult, world: World, pipeline: RowPipeline, pla
     ``stops`` (every stop that is not "mission complete"), ``interventions``
     (collisions + false row ends + those stops) and ``interventions_by_kind``.
 
-    The sides are ``plan``'s (None: :func:`scenario_plan`), met with the true
+    ``metrics["plan"]``: the plan and its ``source`` (``"given"``, or
+    ``"derived from the world"`` when ``plan`` is None: :func:`scenario_plan`).
+    The sides are the plan's, met with the true
     faces (:func:`block_faces`).  A declared end is judged where the robot
     truly was when it last saw the face, plus the distance the mission put the
     end beyond that sighting (``RowEnd.beyond_m``), not in the mission's own
     odometry frame.
     """
-    faces, forward = _plan_faces(world, plan)
+    used = plan if plan is not None else scenario_plan(world)
+    result.metrics["plan"] = {"source": "derived from the world" if plan is None else "given", **used.to_dict()}
+    faces, forward = _plan_faces(world, used)
     per_side, lat, head = row_side_metrics(faces, forward, world.spec.follow.distance_m,
                                            result.t, result.x, result.y, result.yaw, result.extra["row_side"],
                                            result.extra["phase"])
