@@ -132,7 +132,8 @@ ONE_SIDE = BlockPlan(rows=1, spacing_m=2.5, headland_m=6.0, max_sides=1)
 
 
 def _measure(x: float, y: float, yaw: float, gaps: list[tuple[float, float]], shift_after_m: float = 0.0,
-             shift_at_m: float = ROW_LEN, blind_below_m: float = 0.2) -> tuple[float, float] | None:
+             shift_at_m: float = ROW_LEN, blind_below_m: float = 0.2,
+             face_b_m: float = FACE_B) -> tuple[float, float] | None:
     """A camera looking right at the x of base_link: distance and heading to the face on the right.
 
     Face A moves ``shift_after_m`` towards the robot from ``shift_at_m`` on; closer than ``blind_below_m`` the
@@ -144,7 +145,7 @@ def _measure(x: float, y: float, yaw: float, gaps: list[tuple[float, float]], sh
     if c > 0.77:  # driving +x: face A on the right
         d, rel = y - FACE_A - (shift_after_m if x >= shift_at_m else 0.0), yaw
     elif c < -0.77:
-        d, rel = FACE_B - y, (yaw - math.pi + math.pi) % (2 * math.pi) - math.pi
+        d, rel = face_b_m - y, (yaw - math.pi + math.pi) % (2 * math.pi) - math.pi
     else:
         return None
     if not blind_below_m < d < 1.5:
@@ -206,6 +207,32 @@ def test_mission_follows_both_sides_through_gaps_and_locates_the_ends(rng: np.ra
     entering1 = [FACE_B - r[2] - 0.6 for r in log if r[5] == 1 and r[4] == "follow" and ROW_LEN - 1.0 < r[1] <= ROW_LEN]
     assert entering1
     assert max(abs(e) for e in entering1) < 0.10  # lateral error on entering the next row
+
+
+@pytest.mark.parametrize(("offset_m", "blind_below_m"), [(-0.3, 0.2), (-0.3, 0.46), (0.35, 0.2)])
+def test_the_next_side_is_found_where_it_is_within_the_plans_tolerance(offset_m: float, blind_below_m: float,
+                                                                       rng: np.random.Generator) -> None:
+    """Row 1's face 0.3 m closer or 0.35 m farther than the plan's spacing puts it: found, entered and followed.
+
+    With a camera blind below 0.46 m (the D435 beside base_link) the closer face is not seen from the entry line:
+    the robot moves away from it until it is.
+    """
+    face_b = FACE_B + offset_m
+    mission, log = run_mission([], rng, face_b_m=face_b, blind_below_m=blind_below_m)
+    assert log[-1][4] == "done"
+    assert [e.row_side for e in mission.row_ends] == [0, 1]
+    side1 = np.array([face_b - r[2] for r in log if r[4] == "follow" and r[5] == 1 and 2.0 < r[1] < ROW_LEN - 4.0])
+    assert np.max(np.abs(side1 - 0.6)) < 0.05
+
+
+def test_a_face_beyond_the_plans_tolerance_is_a_safe_stop(rng: np.random.Generator) -> None:
+    """Row 1's face 0.7 m farther than the plan says (tolerance 0.4 m): not the side sought; stop, never turn in."""
+    mission, log = run_mission([], rng, face_b_m=FACE_B + 0.7)
+    assert [e.row_side for e in mission.row_ends] == [0]
+    assert log[-1][4] == "stopped"
+    assert log[-1][6] is Decision.STOP
+    out = mission.step(ControlInputs(None, None, 1e4, pose=Pose2D(log[-1][1], log[-1][2], log[-1][3])))
+    assert out.cause == "side_not_found"
 
 
 def test_mission_says_which_side_and_stops_at_the_end(rng: np.random.Generator) -> None:
