@@ -1,4 +1,4 @@
-"""Row ends, headland turns and the whole block: visit every requested row side.
+"""Row ends, headland turns and the whole block: visit every row side of a plan, learning the rows on the way.
 
 Not in the thesis (its robot follows one wall until stopped by hand).
 
@@ -6,20 +6,22 @@ Not in the thesis (its robot follows one wall until stopped by hand).
   gap of missing vines can be.  Measured by the *distance travelled* (from
   odometry) since the last plane, not by time, so slowing down in a gap never
   turns it into an end: default ``max_gap_m = 3.0`` plus ``margin_m = 1.0``.
-  Because the mission knows each side's end from its map, a loss of the
-  canopy within ``expected_end_tolerance_m`` (1 m) of that end is taken as
-  the end after ``min_blind_m`` (1 m): the turn then starts 1 m into the
-  headland instead of 4 m (``expected_end_tolerance_m=None``: camera only),
-  and a loss more than ``max_early_end_m`` (3 m) before it is never an end
-  (the camera may just not see a face that came too close; the tracking
-  controller searches for it and otherwise stops at its blind limit).
-  The end is located at the last measured pose, projected on the face line,
-  plus ``end_offset_m`` (the camera sees the canopy until its edge leaves the
-  crop; calibrate in the simulator).
+  When the mission expects the side's end (the plan's end points or row
+  length, else the side just driven), a loss of the canopy within
+  ``expected_end_tolerance_m`` (1 m) of it is taken as the end after
+  ``min_blind_m`` (1 m): the turn then starts 1 m into the headland instead
+  of 4 m (``expected_end_tolerance_m=None``: camera only), and a loss more
+  than ``max_early_end_m`` (3 m) plus the expectation's uncertainty before it
+  is never an end (the camera may just not see a face that came too close;
+  the tracking controller searches for it and otherwise stops at its blind
+  limit).  The end is located at the last measured pose, projected on the
+  learned face line, plus ``end_offset_m`` (the camera sees the canopy until
+  its edge leaves the crop; calibrate in the simulator).
 * **Headland turn** (:func:`dubins_path`, :class:`PathFollower`): the
-  shortest forward-only path of bounded curvature (Dubins 1957) from the
-  pose where the end was detected to an *entry pose* ``entry_length_m``
-  before the next side's start, on its desired line.  The radius is
+  shortest forward-only path of bounded curvature (Dubins 1957), chosen by
+  :func:`choose_turn`, from the pose where the end was detected to an
+  *entry pose* ``entry_length_m`` before the next side's expected start, on
+  its expected line.  The radius is
   ``turn_radius_factor`` (1.1) times the smallest the steering allows
   (``T/2 + L/tan 30°`` = 1.59 m in 2wd, 0.94 m in 4wd), so the follower
   (pure pursuit on the sampled path, odometry pose) keeps a margin.  A plain
@@ -27,10 +29,16 @@ Not in the thesis (its robot follows one wall until stopped by hand).
   the two faces of one 2.5 m alley are only 0.85 m apart: Dubins then gives
   a bulb turn (RLR / LRL) reaching about 5.2 m into the headland from a
   start 1 m in; a turn into the next alley (3.35 m shift) needs about 3.5 m.
+* **Rows learned while driving** (:class:`LearnedLine`): the mission gets a
+  :class:`~vinerow.control.plan.BlockPlan`, never a map of the faces.  The
+  followed face's line is measured from the planes and the odometry; the next
+  side is expected where the plan's spacing puts it from the measured faces
+  (chained from side to side) and taken when a face is seen within the plan's
+  tolerance of it.
 * **Mission** (:class:`Mission`): phases ``enter`` (drive along the side's
-  line by odometry until the camera sees the face), ``follow`` (the tracking
-  controller), ``turn`` (path following) and ``done``; says which row side it
-  is on and where each row end was found.
+  expected line by odometry until the camera sees the face), ``follow`` (the
+  tracking controller), ``turn`` (path following) and ``done``; says which
+  row side it is on and where each row end was found.
 """
 
 from __future__ import annotations

@@ -2,8 +2,9 @@
 
 Odometry drifts sideways with its yaw error (1.2 m over a 250 m row in the
 simulator, enough to turn into the next row's canopy).  While the robot
-follows a mapped face line, the camera measures two things about the robot
-in the map: its yaw relative to the line (the estimate's heading) and its
+follows a face line (the mission's: a straight fit through the last metres
+of the line it learned from the camera), the camera measures two things
+about the robot in the map: its yaw relative to the line (the estimate's heading) and its
 signed offset from the line (``+d`` for a wall on the right, ``-d`` on the
 left, positive to the left of the driving direction).  :class:`RowAnchoring`
 keeps a rigid correction ``pose_map = R(theta) p_odom + t``,
@@ -13,7 +14,8 @@ position, so correcting the yaw does not move the robot.
 
 The face line is anything with ``heading_rad``, ``left``, ``wall_side`` and
 ``offset_m(x, y)`` (``control.rows.RowSide`` is one; estimation may not
-import control).
+import control).  It never sees the simulator's faces: only the lines the
+mission measured.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from vinerow.records import FloatArray, Pose2D, RowEstimate, wall_side_sign
 
 
 class FaceLine(Protocol):
-    """A mapped canopy face to drive along (``control.rows.RowSide``)."""
+    """A canopy face line to drive along, as the mission measured it (``control.rows.RowSide``)."""
 
     @property
     def wall_side(self) -> str: ...
