@@ -13,6 +13,7 @@ from support import wall
 from vinerow.control.interface import ControlInputs
 from vinerow.control.plan import BlockPlan
 from vinerow.control.rows import (
+    LearnedLine,
     Mission,
     MissionConfig,
     PathFollower,
@@ -22,12 +23,13 @@ from vinerow.control.rows import (
     TurnConfig,
     choose_turn,
     dubins_path,
+    face_point,
 )
 from vinerow.control.tracking import GapConfig, TrackingConfig
 from vinerow.errors import ConfigError, InputError
 from vinerow.estimation.filters import ConstantVelocityKalman
 from vinerow.estimation.localisation import RowAnchoring
-from vinerow.records import Decision, Pose2D
+from vinerow.records import Decision, Pose2D, WallSide
 
 # --- Dubins ------------------------------------------------------------------------------------
 
@@ -394,3 +396,38 @@ def test_to_map_applies_the_correction() -> None:
     assert m.to_map(p) == p  # no correction yet
     with pytest.raises(ConfigError):
         MissionConfig(plan=LONG_PLAN, anchor_length_m=0.0)
+
+
+# --- rows learned while driving ---------------------------------------------------------------------
+
+
+def test_face_point_known_answers() -> None:
+    assert face_point(Pose2D(1.0, 0.6, 0.0), 0.6, 0.0, WallSide.RIGHT) == pytest.approx((1.0, 0.0))
+    assert face_point(Pose2D(0.0, 0.0, math.pi / 2), 0.5, 0.0, WallSide.LEFT) == pytest.approx((-0.5, 0.0))
+    # nose turned 10 deg away from a wall on the right: the face runs 10 deg right of the robot's yaw
+    fx, fy = face_point(Pose2D(0.0, 0.0, 0.0), 1.0, 10.0, WallSide.RIGHT)
+    assert math.atan2(fy, fx) == pytest.approx(math.radians(-100.0))
+
+
+def test_the_learned_line_follows_a_curved_face() -> None:
+    """A face on a 35 m radius: the learned points lie on it (no chord); the fit is its local direction."""
+    radius, d = 35.0, 0.6
+    line = LearnedLine(WallSide.RIGHT)
+    prev = 0.0
+    for k in range(401):  # 20 m, a plane every 5 cm; turning left, the face on the right outside
+        a = k * 0.05 / radius
+        pose = Pose2D((radius - d) * math.sin(a), radius - (radius - d) * math.cos(a), a)
+        line.add(pose, d, 0.0, k * 0.05 - prev)
+        prev = k * 0.05
+    pts = line.all_points()
+    r = np.hypot(pts[:, 0], pts[:, 1] - radius)
+    assert np.max(np.abs(r - radius)) < 2e-3  # on the curve (a chord over 20 m would be 1.4 m off)
+    assert line.length_m == pytest.approx(20.0, abs=0.2)
+    fit = line.fit(4.0)
+    assert fit is not None
+    tangent_2m_back = (20.0 - 2.0) / radius
+    assert math.atan2(fit[1][1], fit[1][0]) == pytest.approx(tangent_2m_back, abs=math.radians(0.5))
+    first = line.fit(4.0, first=True)
+    assert first is not None
+    assert math.atan2(first[1][1], first[1][0]) == pytest.approx(2.0 / radius, abs=math.radians(0.5))
+    assert LearnedLine(WallSide.RIGHT).fit(4.0) is None

@@ -460,6 +460,17 @@ class RowEndDetector:
 # --- rows learned while driving -----------------------------------------------------------------
 
 
+def face_point(pose: Pose2D, distance_m: float, heading_deg: float, wall_side: WallSide) -> tuple[float, float]:
+    """The face point a wall measurement (distance, heading) shows from ``pose``: along the wall's normal.
+
+    The face's direction is the robot's yaw minus the wall heading (the
+    heading is the robot's yaw relative to the wall).
+    """
+    phi = pose.yaw_rad - math.radians(heading_deg)
+    s = wall_side_sign(wall_side)
+    return pose.x_m + s * distance_m * math.sin(phi), pose.y_m - s * distance_m * math.cos(phi)
+
+
 class LearnedLine:
     """The followed face as the robot measured it: face points (map frame) and local straight fits.
 
@@ -481,10 +492,7 @@ class LearnedLine:
 
     def add(self, pose: Pose2D, distance_m: float, heading_deg: float, moved_m: float) -> tuple[float, float]:
         """Record the face point of one plane seen from ``pose`` (map frame) after ``moved_m``; return the point."""
-        phi = pose.yaw_rad - math.radians(heading_deg)
-        s = wall_side_sign(self.wall_side)
-        fx = pose.x_m + s * distance_m * math.sin(phi)
-        fy = pose.y_m - s * distance_m * math.cos(phi)
+        fx, fy = face_point(pose, distance_m, heading_deg, self.wall_side)
         if self.first is None:
             self.first = (fx, fy)
         self._bin_m += moved_m
@@ -846,10 +854,7 @@ class Mission:
         assert src is not None
         if abs(src.heading_deg) >= self.config.turn.handover_heading_deg:
             return False
-        phi = pose.yaw_rad - math.radians(src.heading_deg)
-        s = wall_side_sign(side.wall_side)
-        fx = pose.x_m + s * src.distance_m * math.sin(phi)
-        fy = pose.y_m - s * src.distance_m * math.cos(phi)
+        fx, fy = face_point(pose, src.distance_m, src.heading_deg, side.wall_side)
         return abs(side.offset_m(fx, fy)) < self.config.plan.spacing_tolerance_m
 
     def _check(self, inputs: ControlInputs) -> Pose2D:
