@@ -60,7 +60,7 @@ left) goes to stderr: on a terminal it redraws in place; in a log or a pipe it w
 every 15 s.  The first run compiles the kernels (about 20 s, said on stderr); later runs load them
 from the cache (~/.cache/vinerow/numba).
 
-exit status: 0 run completed, 1 the robot collided, 2 bad input (unknown name, bad world file, bad --out),
+exit status: 0 run completed, 1 the robot collided, 2 bad input (unknown name, bad world or plan file, bad --out),
 130 interrupted (Ctrl-C; nothing is written)."""
 
 
