@@ -977,6 +977,7 @@ class Mission:
         self._follower = None
         self.detector.reset()
         self.detector.update(pose, True)
+        self._seen_s = inputs.stamp_s
         self.tracker.reset()
         i = self.side_index
         if i is not None:
