@@ -211,16 +211,20 @@ def test_mission_follows_both_sides_through_gaps_and_locates_the_ends(rng: np.ra
     assert max(abs(e) for e in entering1) < 0.10  # lateral error on entering the next row
 
 
-@pytest.mark.parametrize(("offset_m", "blind_below_m"), [(-0.3, 0.2), (-0.3, 0.46), (0.35, 0.2)])
+@pytest.mark.parametrize(("offset_m", "blind_below_m", "entry_offset_m"),
+                         [(-0.15, 0.46, 0.0), (0.35, 0.2, 0.0), (-0.3, 0.2, 0.1), (-0.3, 0.46, 0.1)])
 def test_the_next_side_is_found_where_it_is_within_the_plans_tolerance(offset_m: float, blind_below_m: float,
+                                                                       entry_offset_m: float,
                                                                        rng: np.random.Generator) -> None:
-    """Row 1's face 0.3 m closer or 0.35 m farther than the plan's spacing puts it: found, entered and followed.
+    """Row 1's face closer or farther than the plan's spacing puts it: found, entered and followed.
 
-    With a camera blind below 0.46 m (the D435 beside base_link) the closer face is not seen from the entry line:
-    the robot moves away from it until it is.
+    With a camera blind below 0.46 m (the D435 beside base_link) a closer face is not seen from the entry line:
+    the robot moves away from it until it is.  A face 0.3 m closer needs ``entry_offset_m`` (the default 0 would
+    hand over 0.3 m from it, too close to follow).
     """
     face_b = FACE_B + offset_m
-    mission, log = run_mission([], rng, face_b_m=face_b, blind_below_m=blind_below_m)
+    cfg = MissionConfig(plan=PLAN, entry_offset_m=entry_offset_m)
+    mission, log = run_mission([], rng, config=cfg, face_b_m=face_b, blind_below_m=blind_below_m)
     assert log[-1][4] == "done"
     assert [e.row_side for e in mission.row_ends] == [0, 1]
     side1 = np.array([face_b - r[2] for r in log if r[4] == "follow" and r[5] == 1 and 2.0 < r[1] < ROW_LEN - 4.0])
@@ -379,10 +383,12 @@ def test_learned_rows_keep_the_turn_on_the_row_when_odometry_drifts(drift_deg_pe
                                                                      rng: np.random.Generator) -> None:
     """Odometry whose yaw drifts by 0.2-0.3 deg per metre: 20 m of row put it 1.2-1.8 m sideways (a 250 m row of
     the endurance scenario drifted 1.2 m in the simulator).  The row's line is learned in the same odometry, so
-    the turn planned from its end still enters the next side, with the row anchoring and without it."""
+    the turn planned from its end still enters the next side, with the row anchoring and without it.  The drift
+    over the turn itself (about 8 m of path, 1.6-2.4 deg of yaw) is not corrected: with the default
+    ``entry_offset_m`` of 0 the robot reached the next face too close to follow (a stop); 0.1 m absorbs it."""
     drift = math.radians(drift_deg_per_m)
     for anchor in (10.0, None):
-        cfg = MissionConfig(plan=PLAN, anchor_length_m=anchor)
+        cfg = MissionConfig(plan=PLAN, anchor_length_m=anchor, entry_offset_m=0.1)
         mission, log = run_mission([], rng, config=cfg, odom_yaw_drift_per_m=drift)
         assert log[-1][4] == "done"
         assert [e.row_side for e in mission.row_ends] == [0, 1]

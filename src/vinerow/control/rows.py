@@ -588,10 +588,13 @@ class MissionConfig:
     # where a side's face really is across the block: the mean offset of its first metres from where it was
     # expected (chained from side to side, so the far headland's transit does not carry the odometry's drift)
     chain_fit_m: float = 2.0
-    # the robot enters a side this much further from where the plan puts its face than the set distance: a face
+    # the robot enters a side this much further from where the plan puts its face than the set distance.  A face
     # closer than expected is the dangerous case and the blind one (the D435 sees nothing nearer than 0.175 m, the
-    # face 0.465 m from base_link), a farther one is seen up to 1.29 m (the crop's 1 m depth)
-    entry_offset_m: float = 0.1
+    # face 0.465 m from base_link; 0.26 m closer than expected touches the chassis), a farther one is seen up to
+    # 1.29 m (the crop's 1 m depth).  0: the block's faces are within ~0.15 m of where the plan puts them, a face up
+    # to 0.135 m closer is seen, a closer one is found by the search below; 0.1 m cost the block seed 0 entries of
+    # up to 0.158 m (0.090 m with 0, docs/control.md).  Raise it for rows far more irregular than the plan says
+    entry_offset_m: float = 0.0
     # not seen yet that far past the side's expected start: the entry line moves away from the face, this much per
     # metre driven, up to the plan's spacing tolerance (a face too close to see)
     search_after_m: float = 0.5
