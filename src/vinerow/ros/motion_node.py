@@ -285,6 +285,10 @@ def decision_record(result: FrameResult, latency_s: float = math.nan) -> dict[st
         "nx": None if wall is None else wall.nx,
         "heading_deg": None if wall is None else wall.heading_deg,
         "filtered_distance_m": None if est is None else est.distance_m,
+        # the rest of the filter state, so that `vinerow replay --initial-state bag` starts where the robot was
+        "filtered_heading_deg": None if est is None else est.heading_deg,
+        "filtered_distance_rate_mps": None if est is None else est.distance_rate_mps,
+        "filtered_heading_rate_degps": None if est is None else est.heading_rate_degps,
         "vx": result.command.vx_mps, "vy": result.command.vy_mps, "wz": result.command.wz_radps,
     }
 

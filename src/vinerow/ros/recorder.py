@@ -43,6 +43,7 @@ DEFAULT_TOPICS = (
     RECORD_CLOUD,
     "/wallinfo/LatCam_frame",
     "/cmd_vel",
+    "/motion_control/decision",  # the motion node's ~decision: `vinerow replay` compares its decisions with these
     "/joy",
     "/robo_explorer/cmd_vel",
     "/robo_explorer/io_status",
