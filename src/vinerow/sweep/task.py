@@ -12,12 +12,11 @@ so Dask retries the task (``retries=`` on submit) before the client records it.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
-
-import numpy as np
 
 from vinerow.errors import VinerowError
 from vinerow.io.jsonable import to_jsonable
@@ -59,10 +58,11 @@ def warm_up() -> float:
 def simulate(params: dict[str, Any]) -> dict[str, Any]:
     """The default runner: a scenario's closed-loop run with the parameters of a sweep run; its metrics.
 
-    Without ``loop.*`` or ``pipeline.*`` fields it is exactly
-    :func:`vinerow.sim.scenarios.run_scenario` (with the ``camera.*`` fields
-    applied to the scenario's camera, and the world from ``world_file`` or the
-    ``block.*`` family with the ``world.*`` fields applied).
+    It is :func:`vinerow.sim.scenarios.run_scenario` with the ``camera.*``
+    fields applied to the scenario's camera, the world from ``world_file`` or
+    the ``block.*`` family with the ``world.*`` fields applied, and the
+    ``pipeline.*`` and ``loop.*`` fields given to run_scenario's
+    ``edit_pipeline`` and ``edit_loop`` hooks (no hook without such fields).
     """
     from vinerow.sim.scenarios import get_scenario, run_scenario
     from vinerow.sim.world import World
@@ -75,49 +75,11 @@ def simulate(params: dict[str, Any]) -> dict[str, Any]:
     if has_own_world(params):
         world = World.from_spec(apply_overrides(base_world_spec(params, seed), groups["world"], "world"))
     camera = apply_overrides(sc.camera, groups["camera"], "camera") if groups["camera"] else None
-    kwargs: dict[str, Any] = {"controller": params.get("controller"), "filter_name": params.get("filter"),
-                              "speed_mps": params.get("speed_mps"), "world": world, "camera": camera,
-                              "max_time_s": params.get("max_time_s")}
-    if not groups["loop"] and not groups["pipeline"]:
-        return dict(run_scenario(name, seed, **kwargs).metrics)
-    return _run_configured(name, seed, groups["loop"], groups["pipeline"], **kwargs)
-
-
-def _run_configured(name: str, seed: int, loop: Mapping[str, Any], pipeline: Mapping[str, Any], *,
-                    controller: str | None, filter_name: str | None, speed_mps: float | None, world: Any,
-                    camera: Any, max_time_s: float | None) -> dict[str, Any]:
-    """run_scenario's construction with ``loop.*`` and ``pipeline.*`` overrides (run_scenario has no hook for them).
-
-    Same objects, seeds and order as :func:`vinerow.sim.scenarios.run_scenario`;
-    the overrides replace fields of the PipelineConfig it builds (after the
-    followed distance and the speed) and of the LoopConfig.
-    """
-    from vinerow.pipeline import RowPipeline
-    from vinerow.sim import scenarios
-    from vinerow.sim.loop import LoopConfig, run_closed_loop
-    from vinerow.sim.robot import SimRobot, SimRobotConfig
-    from vinerow.sim.world import World
-    from vinerow.vehicle.arbiter import Arbiter
-
-    sc = scenarios.get_scenario(name)
-    rng = np.random.default_rng(seed)
-    w = world if world is not None else World.from_spec(sc.world(seed))
-    mission = sc.mission or controller == "mission"
-    ctrl = controller if controller not in (None, "mission") else sc.controller
-    filt = filter_name or sc.filter
-    built = scenarios.build_pipeline(ctrl, filt, speed_mps, w, np.random.default_rng([seed, 1]), mission=mission)
-    config = _pipeline_config(built.config, pipeline)
-    row_pipeline = RowPipeline(config, np.random.default_rng([seed, 1]))
-    start = w.start_pose(along_m=sc.start_along_m)
-    cfg = LoopConfig(camera=camera or sc.camera, max_time_s=max_time_s or sc.max_time_s)
-    cfg = apply_overrides(cfg, loop, "loop")
-    robot = SimRobot(SimRobotConfig(geometry=cfg.geometry), start=start, rng=np.random.default_rng([seed, 2]))
-    arbiter = Arbiter.autonomous(geometry=cfg.geometry)
-    result = run_closed_loop(w, row_pipeline, arbiter, robot, rng, cfg, clock=time.perf_counter, mission=mission)
-    result.metrics.update({"scenario": name, "seed": seed, "controller": "mission" if mission else ctrl,
-                           "filter": filt})
-    if mission:
-        scenarios._mission_metrics(result, w, row_pipeline)
+    edit_pipeline = functools.partial(_pipeline_config, overrides=groups["pipeline"]) if groups["pipeline"] else None
+    edit_loop = functools.partial(apply_overrides, overrides=groups["loop"], root="loop") if groups["loop"] else None
+    result = run_scenario(name, seed, controller=params.get("controller"), filter_name=params.get("filter"),
+                          speed_mps=params.get("speed_mps"), world=world, camera=camera,
+                          max_time_s=params.get("max_time_s"), edit_pipeline=edit_pipeline, edit_loop=edit_loop)
     return dict(result.metrics)
 
 

@@ -216,8 +216,23 @@ def run_scenario(
     full_frames: bool = False,
     progress: ProgressCallback | None = None,
     frame_hook: FrameHook | None = None,
+    *,
+    edit_pipeline: Callable[[PipelineConfig], PipelineConfig] | None = None,
+    edit_loop: Callable[[LoopConfig], LoopConfig] | None = None,
 ) -> SimResult:
-    """Build everything for a scenario (or a user's ``world``) and run the closed loop."""
+    """Build everything for a scenario (or a user's ``world``) and run the closed loop.
+
+    The two keyword-only hooks change the configs this call builds before it
+    runs them (what ``vinerow sweep`` does with its ``pipeline.*`` and
+    ``loop.*`` fields): ``edit_pipeline`` gets the PipelineConfig built for
+    the controller, filter, speed and the world's followed distance (with the
+    mission's row sides in a block scenario) and returns the one to run;
+    ``edit_loop`` gets the LoopConfig (camera, time limit, ``full_frames``)
+    and returns the one to run, whose geometry the robot and the arbiter use.
+    The pipeline of an edited config gets the same seeded generator as the
+    unedited one; without the hooks nothing is rebuilt.  The metrics'
+    ``controller`` and ``filter`` labels stay the names this call resolved.
+    """
     from vinerow.sim.robot import SimRobot, SimRobotConfig
     from vinerow.vehicle.arbiter import Arbiter
 
@@ -228,8 +243,12 @@ def run_scenario(
     ctrl = controller if controller is not None and not CONTROLLERS.needs_map(controller) else sc.controller
     filt = filter_name or sc.filter
     pipeline = build_pipeline(ctrl, filt, speed_mps, w, np.random.default_rng([seed, 1]), mission=mission)
+    if edit_pipeline is not None:
+        pipeline = RowPipeline(edit_pipeline(pipeline.config), np.random.default_rng([seed, 1]))
     start = w.start_pose(along_m=sc.start_along_m)
     cfg = LoopConfig(camera=camera or sc.camera, max_time_s=max_time_s or sc.max_time_s, full_frames=full_frames)
+    if edit_loop is not None:
+        cfg = edit_loop(cfg)
     robot = SimRobot(SimRobotConfig(geometry=cfg.geometry), start=start, rng=np.random.default_rng([seed, 2]))
     arbiter = Arbiter.autonomous(geometry=cfg.geometry)
     result = run_closed_loop(w, pipeline, arbiter, robot, rng, cfg, progress=progress, frame_hook=frame_hook,
