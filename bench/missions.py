@@ -1,27 +1,34 @@
 """Whole-block missions over many seeds, checked against the targets of issue 5.
 
-    .venv/bin/python bench/missions.py --scenario block --seeds 0-19 --jobs 2 --out block.jsonl
-    .venv/bin/python bench/missions.py --scenario block --seeds 0,3,5 --out block.jsonl --baseline
-    .venv/bin/python bench/missions.py --scenario endurance --seeds 0-1 --reference endurance_clean --out end.jsonl
-    .venv/bin/python bench/missions.py --scenario block --seeds 0-19 --out block.jsonl --table-only
+    .venv/bin/python bench/missions.py --scenario block --seeds 0-19 --out block-missions
+    .venv/bin/python bench/missions.py --scenario block --seeds 0,3,5 --out block-missions --baseline
+    .venv/bin/python bench/missions.py --scenario endurance --seeds 0-1 --reference endurance_clean --out end
+    .venv/bin/python bench/missions.py --scenario block --seeds 0-19 --out block-missions --table-only
+    .venv/bin/python bench/missions.py --seeds 0-199 --out block-missions --scheduler tcp://10.1.2.3:8786
 
-Each seed runs ``vinerow.sim.scenarios.run_scenario`` (what ``vinerow sim
---scenario NAME --seed N --json`` runs) in a worker process ("spawn"
-context: numba is used inside) and its metrics are appended to the JSON-lines
-file ``--out`` as soon as it finishes.  The batch is resumable: runs already
-in the file (same role, scenario, seed, controller, filter, speed, time
-limit) are not rerun, so an interrupted batch continues where it stopped.  A
-run that raised is recorded with its error (delete its line to rerun it).
+The runs are one ``vinerow sweep`` (``vinerow.sweep.run_sweep``, docs/sweep.md)
+built in code: each seed is one Dask task running
+``vinerow.sim.scenarios.run_scenario`` (what ``vinerow sim --scenario NAME
+--seed N --json`` runs), on a LocalCluster of ``--workers`` processes (default:
+the cores this process may use, as ``vinerow sweep``) or on the cluster of
+``--scheduler``.  The folder ``--out`` is the sweep's: ``runs.jsonl`` (one
+record per finished run, written as soon as it finishes), ``summary.json``,
+``summary.html`` and the plots.  The batch is resumable: runs already in
+runs.jsonl (same scenario, seed, controller, filter, speed, time limit) are not
+rerun, so an interrupted batch continues where it stopped.  A run that raised
+is recorded with its error (delete its line to rerun it).
 
 ``--baseline`` also runs the thesis chain (``--controller thesis --filter
 none`` on the ``default`` scenario: row 0's left face) on the same seeds and
 prints its lateral RMS and max beside the mission's.  ``--reference NAME``
 runs another scenario on the same seeds as the lateral-RMS reference (for
 ``endurance``: ``endurance_clean``, the same block without gaps and dropped
-pixels).
+pixels).  All roles are one sweep (one spec per role), so the workers never
+wait between them.
 
 At the end: a markdown table per seed and, per issue-5 target, PASS/FAIL with
-the worst seed.  Block targets (``block``, ``block_gaps`` and other missions):
+the worst seed, then (stderr) the sweep's wall time and the runs' median wall,
+CPU and simulated time.  Block targets (``block``, ``block_gaps`` and other missions):
 every side's coverage >= 0.95, no collision, no false row end (an end
 declared > 1 m early), every row end found and within 0.25 m, lateral error
 on entering each side (its first metre) <= 0.10 m.  Endurance targets: zero
@@ -34,13 +41,11 @@ seeds (block); fewer are flagged.
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import multiprocessing
+import statistics
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +57,7 @@ ROW_END_MAX_M = 0.25
 ENTRY_MAX_M = 0.10
 ENDURANCE_RMS_MARGIN_M = 0.01
 BASELINE = {"scenario": "default", "controller": "thesis", "filter": "none"}
-KEY_FIELDS = ("role", "scenario", "seed", "controller", "filter", "speed_mps", "max_time_s")
+PARAM_FIELDS = ("scenario", "controller", "filter", "speed_mps", "max_time_s")  # a job's sweep parameters
 
 
 # --- arguments ---------------------------------------------------------------------------------------
@@ -87,8 +92,12 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     p.add_argument("--scenario", default="block", help="mission scenario (default block)")
     p.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-19"), help="e.g. 0-19 or 0,3,5 (default 0-19)")
-    p.add_argument("--jobs", type=positive_int, default=2, help="worker processes (default 2)")
-    p.add_argument("--out", type=Path, default=None, help="JSON-lines results file (default missions_SCENARIO.jsonl)")
+    p.add_argument("--workers", "--jobs", type=positive_int, default=None,
+                   help="worker processes of the local Dask cluster (default: the cores, as vinerow sweep)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run on this Dask scheduler's cluster instead of a local one")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="the sweep's folder: runs.jsonl, summary.json, summary.html (default missions_SCENARIO/)")
     p.add_argument("--controller", default=None, help="controller (default: the scenario's)")
     p.add_argument("--filter", default=None, help="filter (default: the scenario's)")
     p.add_argument("--speed", type=positive_float, default=None, help="forward speed m/s (default: the scenario's)")
@@ -120,40 +129,47 @@ def make_jobs(args: argparse.Namespace) -> list[dict[str, Any]]:
     return jobs
 
 
-def job_key(job: dict[str, Any]) -> tuple[Any, ...]:
-    return tuple(job.get(k) for k in KEY_FIELDS)
-
-
-def load_records(path: Path) -> dict[tuple[Any, ...], dict[str, Any]]:
-    """The records of a results file by job key (the last one wins); unreadable lines are reported and skipped."""
-    out: dict[tuple[Any, ...], dict[str, Any]] = {}
-    if not path.exists():
-        return out
-    for n, line in enumerate(path.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError:
-            print(f"{path}:{n}: not JSON, ignored (an interrupted write?)", file=sys.stderr)
-            continue
-        if isinstance(rec, dict) and "job" in rec:
-            out[job_key(rec["job"])] = rec
+def job_params(job: Mapping[str, Any]) -> dict[str, Any]:
+    """A job's run parameters in the sweep (the fields it sets, and its seed): what identifies its record."""
+    out = {k: job[k] for k in PARAM_FIELDS if job.get(k) is not None}
+    out["seed"] = job["seed"]
     return out
 
 
-def run_job(job: dict[str, Any]) -> dict[str, Any]:
-    """Worker: one scenario run -> its record (metrics, or the error it raised)."""
-    from vinerow.io.jsonable import to_jsonable
-    from vinerow.sim.scenarios import run_scenario
+def job_key(job: Mapping[str, Any]) -> str:
+    """The sweep's run id of a job (``vinerow.sweep.run_id`` of its parameters)."""
+    from vinerow.sweep import run_id
 
-    started = time.perf_counter()
-    try:
-        res = run_scenario(job["scenario"], seed=job["seed"], controller=job["controller"],
-                           filter_name=job["filter"], speed_mps=job["speed_mps"], max_time_s=job["max_time_s"])
-    except Exception as exc:  # recorded, so a deterministic failure is not rerun forever
-        return {"job": job, "error": f"{type(exc).__name__}: {exc}", "wall_s": round(time.perf_counter() - started, 1)}
-    return {"job": job, "metrics": to_jsonable(res.metrics), "wall_s": round(time.perf_counter() - started, 1)}
+    return run_id(job_params(job))
+
+
+def job_specs(jobs: Sequence[Mapping[str, Any]]) -> list[Any]:
+    """One sweep spec per role (its fixed parameters over its seeds), in the order of the jobs."""
+    from vinerow.sweep import parse_spec
+
+    by_role: dict[str, list[Mapping[str, Any]]] = {}
+    for job in jobs:
+        by_role.setdefault(str(job["role"]), []).append(job)
+    specs = []
+    for members in by_role.values():
+        fixed = {k: v for k, v in job_params(members[0]).items() if k != "seed"}
+        specs.append(parse_spec({"seeds": [int(j["seed"]) for j in members], "parameters": fixed}))
+    return specs
+
+
+def load_records(out_dir: Path) -> dict[str, dict[str, Any]]:
+    """The sweep's records in ``out_dir/runs.jsonl`` by run id, as ``{"metrics"|"error", "wall_s", "cpu_s"}``."""
+    from vinerow.sweep.store import RUNS_FILE, read_records
+
+    out: dict[str, dict[str, Any]] = {}
+    for rec in read_records(out_dir / RUNS_FILE):
+        entry: dict[str, Any] = {"wall_s": rec.get("wall_s"), "cpu_s": rec.get("cpu_s")}
+        if rec.get("status") == "ok":
+            entry["metrics"] = rec.get("metrics") or {}
+        else:
+            entry["error"] = str(rec.get("error"))
+        out[str(rec["id"])] = entry
+    return out
 
 
 def _clock(s: float) -> str:
@@ -162,29 +178,43 @@ def _clock(s: float) -> str:
     return f"{h}h{m:02d}m{sec:02d}s" if h else f"{m}m{sec:02d}s"
 
 
-def run_jobs(jobs: Sequence[dict[str, Any]], n_workers: int, out: Path,
-             worker: Callable[[dict[str, Any]], dict[str, Any]] = run_job) -> None:
-    """Run the jobs in ``n_workers`` spawned processes, appending each record to ``out`` when it finishes."""
-    if not jobs:
-        return
-    out.parent.mkdir(parents=True, exist_ok=True)
+def run_jobs(jobs: Sequence[Mapping[str, Any]], out_dir: Path, workers: int | None = None,
+             scheduler: str | None = None) -> Any:
+    """Run the jobs not yet in ``out_dir/runs.jsonl`` as one sweep; a line on stderr per finished run."""
+    from vinerow.sweep import plan_sweep, run_sweep
+
+    specs = job_specs(jobs)
+    roles = {job_key(j): str(j["role"]) for j in jobs}
+    plan = plan_sweep(specs, out_dir)  # checked, and the recorded runs counted, before any worker starts
+    where = scheduler or f"{workers or 'one per core'} local worker(s)"
+    print(f"{len(plan.todo)} run(s) to do, {len(plan.runs) - len(plan.todo)} already in {out_dir}; {where}",
+          file=sys.stderr)
     started = time.perf_counter()
-    ctx = multiprocessing.get_context("spawn")
     done = 0
-    with out.open("a") as fh, ProcessPoolExecutor(max_workers=min(n_workers, len(jobs)), mp_context=ctx) as pool:
-        pending: set[Future[dict[str, Any]]] = {pool.submit(worker, j) for j in jobs}
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                rec = fut.result()
-                fh.write(json.dumps(rec, allow_nan=False) + "\n")
-                fh.flush()
-                done += 1
-                j = rec["job"]
-                what = rec["error"] if "error" in rec else rec["metrics"].get("end_reason")
-                print(f"[{done}/{len(jobs)}] {j['role']} {j['scenario']} seed {j['seed']}: {what} "
-                      f"({_clock(rec['wall_s'])}; elapsed {_clock(time.perf_counter() - started)})",
-                      file=sys.stderr, flush=True)
+
+    def progress(rec: Mapping[str, Any]) -> None:
+        nonlocal done
+        done += 1
+        p = rec["params"]
+        what = rec["error"] if rec["status"] != "ok" else (rec["metrics"] or {}).get("end_reason")
+        print(f"[{done}/{len(plan.todo)}] {roles.get(str(rec['id']), '?')} {p.get('scenario')} seed {p['seed']}: "
+              f"{what} ({_clock(float(rec['wall_s'] or 0.0))}; elapsed {_clock(time.perf_counter() - started)})",
+              file=sys.stderr, flush=True)
+
+    return run_sweep(specs, out_dir, scheduler=scheduler, workers=workers, on_record=progress)
+
+
+def timing(records: Iterable[Mapping[str, Any]]) -> str:
+    """The runs' median wall, CPU and simulated time (what the sweep's wall time is made of)."""
+    recs = [r for r in records if "metrics" in r]
+    if not recs:
+        return "no successful runs"
+    med = lambda xs: statistics.median(xs) if xs else math.nan  # noqa: E731
+    wall = med([float(r["wall_s"]) for r in recs if r.get("wall_s") is not None])
+    cpu = med([float(r["cpu_s"]) for r in recs if r.get("cpu_s") is not None])
+    sim = med([_num(r["metrics"].get("sim_time_s")) for r in recs])
+    return (f"{len(recs)} run(s), per run (median): wall {wall:.1f} s, CPU {cpu:.1f} s, simulated {sim:.1f} s "
+            f"({sim / cpu:.1f}x real time per core)")
 
 
 # --- table and targets -------------------------------------------------------------------------------
@@ -355,7 +385,7 @@ def summary(scenario: str, seeds: Sequence[int], main: dict[int, dict[str, Any]]
     return "\n".join(lines)
 
 
-def by_seed(records: dict[tuple[Any, ...], dict[str, Any]], template: dict[str, Any],
+def by_seed(records: Mapping[str, dict[str, Any]], template: dict[str, Any],
             seeds: Sequence[int]) -> dict[int, dict[str, Any]]:
     out = {}
     for s in seeds:
@@ -370,30 +400,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     from vinerow.errors import VinerowError
     from vinerow.sim.scenarios import get_scenario
 
+    out: Path = args.out or Path(f"missions_{args.scenario}")
+    jobs = make_jobs(args)
     try:
         for name in (args.scenario, args.reference):
             if name:
                 get_scenario(name)
+        if not args.table_only:
+            outcome = run_jobs(jobs, out, args.workers, args.scheduler)
+            print(f"sweep: {outcome.ran} run(s) in {_clock(outcome.wall_s)}, {outcome.failed} failed; "
+                  f"{outcome.summary_html}", file=sys.stderr)
     except VinerowError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    out: Path = args.out or Path(f"missions_{args.scenario}.jsonl")
-    if out.exists() and out.is_dir():
-        print(f"error: --out {out} is a directory", file=sys.stderr)
-        return 2
-    jobs = make_jobs(args)
+    except KeyboardInterrupt:
+        print("interrupted: the finished runs are in the folder; rerun the same command to continue",
+              file=sys.stderr)
+        return 130
     records = load_records(out)
-    if not args.table_only:
-        todo = [j for j in jobs if job_key(j) not in records]
-        skipped = len(jobs) - len(todo)
-        print(f"{len(todo)} run(s) to do, {skipped} already in {out}; {args.jobs} worker(s)", file=sys.stderr)
-        try:
-            run_jobs(todo, args.jobs, out)
-        except KeyboardInterrupt:
-            print("interrupted: the finished runs are in the file; rerun the same command to continue",
-                  file=sys.stderr)
-            return 130
-        records = load_records(out)
     main_t = {k: v for k, v in jobs[0].items() if k != "seed"} if jobs else {}
     main_recs = by_seed(records, main_t, args.seeds)
     base = None
@@ -405,6 +429,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(table(main_recs, base, ref))
     print()
     print(summary(args.scenario, args.seeds, main_recs, base, ref))
+    print(timing(main_recs.values()), file=sys.stderr)
     return 0
 
 

@@ -292,21 +292,21 @@ def test_ros_without_master_is_one_line(argv: list[str], monkeypatch: pytest.Mon
 
 def test_compare_ctrl_c_keeps_the_runs_done(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                             capsys: pytest.CaptureFixture[str]) -> None:
-    import vinerow.sim.scenarios as scenarios
+    import vinerow.cli.compare as compare
 
-    real = scenarios.run_scenario
+    real = compare._row
     calls = []
 
-    def interrupted_second(*args: Any, **kwargs: Any) -> Any:
+    def interrupted_second(*args: Any, **kwargs: Any) -> Any:  # Ctrl-C in the client as the second run comes in
         calls.append(1)
         if len(calls) == 2:
             raise KeyboardInterrupt
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(scenarios, "run_scenario", interrupted_second)
+    monkeypatch.setattr(compare, "_row", interrupted_second)
     out = tmp_path / "cmp"
     assert main(["compare", "--scenarios", "straight", "--runs", "tracking/cv", "thesis/thesis", "--max-time", "1",
-                 "--out", str(out)]) == 130
+                 "--workers", "1", "--out", str(out)]) == 130
     err = capsys.readouterr().err
     assert "1 of 2 runs done" in err
     assert "interrupted" in err

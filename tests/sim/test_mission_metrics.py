@@ -469,13 +469,14 @@ def test_bench_table_and_resume(bench: Any, tmp_path: Any) -> None:
     assert "no result yet for seeds [4]" in summ
     assert "PASS" in summ
     assert "thesis / mission = 7.08" in summ
-    # resume: records already in the file are found by their job key; a torn last line is skipped
+    # resume: the sweep's records are found by their run id; a torn last line is skipped
     args = bench.build_parser().parse_args(["--seeds", "0-2"])
     jobs = bench.make_jobs(args)
     f = tmp_path / "runs.jsonl"
     import json
 
-    f.write_text(json.dumps({"job": jobs[1], "metrics": {}, "wall_s": 1.0}) + "\n" + '{"job": {"ro')
-    records = bench.load_records(f)
+    f.write_text(json.dumps({"id": bench.job_key(jobs[1]), "status": "ok", "metrics": {}, "wall_s": 1.0}) + "\n"
+                 + '{"id": "ab')
+    records = bench.load_records(tmp_path)
     todo = [j for j in jobs if bench.job_key(j) not in records]
     assert [j["seed"] for j in todo] == [0, 2]

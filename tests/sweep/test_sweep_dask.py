@@ -58,6 +58,25 @@ def test_local_cluster_records_every_run_once_and_resumes(local_client: Any, tmp
     assert summary["configurations"][0]["metrics"]["value"]["n"] == 8
 
 
+def test_several_specs_are_one_sweep_and_summary_false_writes_no_summary(local_client: Any, tmp_path: Path) -> None:
+    from vinerow.sweep import parse_spec
+
+    a = parse_spec({"seeds": [0, 1], "parameters": {"speed_mps": 0.5, "max_time_s": 0.5}})
+    b = parse_spec({"seeds": [1, 2, 3], "parameters": {"speed_mps": 0.6}})
+    out = tmp_path / "out"
+    outcome = run_sweep([a, b], out, client=local_client, runner=sweep_stubs.echo, summary=False)
+    assert (outcome.runs, outcome.ran, outcome.failed) == (5, 5, 0)
+    assert outcome.summary_json is None
+    assert outcome.as_dict()["summary"] is None
+    assert not (out / "summary.json").exists()
+    assert sorted((r["params"]["speed_mps"], r["params"]["seed"]) for r in _lines(out)) == [
+        (0.5, 0), (0.5, 1), (0.6, 1), (0.6, 2), (0.6, 3)]
+    assert len(json.loads((out / "spec.json").read_text())["specs"]) == 2
+    again = run_sweep([a, b], out, client=local_client, runner=sweep_stubs.echo)
+    assert (again.ran, again.skipped) == (0, 5)
+    assert json.loads((out / "summary.json").read_text())["ok"] == 5
+
+
 def test_failed_runs_are_recorded_and_the_sweep_goes_on(local_client: Any, tmp_path: Path) -> None:
     spec = _spec(tmp_path, "retries: 1\nseeds: [0, 1]\nparameters:\n  speed_mps: [0.3, 0.4, 0.5]\n")
     out = tmp_path / "out"

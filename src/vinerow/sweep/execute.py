@@ -24,13 +24,13 @@ import os
 import time
 import uuid
 import warnings
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from vinerow.checks import check_integer, check_positive
-from vinerow.errors import InputError
+from vinerow.errors import ConfigError, InputError
 from vinerow.io.jsonable import to_jsonable
 from vinerow.sweep.spec import Run, SweepSpec, describe, expand, load_spec
 from vinerow.sweep.store import RunStore, prepare_out_dir, read_records
@@ -43,7 +43,7 @@ RecordCallback = Callable[[Mapping[str, Any]], None]
 
 @dataclass(frozen=True)
 class SweepPlan:
-    """A checked sweep: every run, the ones still to do, and where the records go."""
+    """A checked sweep: every run, the ones still to do, and where the records go (``spec``: the first spec)."""
 
     spec: SweepSpec
     out_dir: Path
@@ -60,27 +60,43 @@ class SweepOutcome:
     skipped: int
     failed: int
     wall_s: float
-    summary_json: Path
-    summary_html: Path
+    summary_json: Path | None  # None: execute(..., summary=False)
+    summary_html: Path | None
     runs_file: Path
 
     def as_dict(self) -> dict[str, Any]:
         return {"runs": self.runs, "ran": self.ran, "skipped": self.skipped, "failed": self.failed,
-                "wall_s": round(self.wall_s, 3), "summary": str(self.summary_json),
-                "summary_html": str(self.summary_html), "runs_file": str(self.runs_file)}
+                "wall_s": round(self.wall_s, 3), "summary": _text(self.summary_json),
+                "summary_html": _text(self.summary_html), "runs_file": str(self.runs_file)}
 
 
-def plan_sweep(spec: SweepSpec | str | Path, out_dir: str | Path) -> SweepPlan:
-    """Check the spec and the output folder (created), write ``spec.json``; the runs not yet in runs.jsonl."""
-    if not isinstance(spec, SweepSpec):
+def _text(path: Path | None) -> str | None:
+    return None if path is None else str(path)
+
+
+def plan_sweep(spec: SweepSpec | str | Path | Sequence[SweepSpec], out_dir: str | Path) -> SweepPlan:
+    """Check the spec and the output folder (created), write ``spec.json``; the runs not yet in runs.jsonl.
+
+    Several specs are one sweep (``bench/missions.py``: the missions, their
+    reference and baseline runs, each with its own parameters): their runs in
+    order, one runs.jsonl, one summary; ``spec.json`` lists them.  They must
+    agree on ``retries``; a run two of them share runs once.
+    """
+    if isinstance(spec, (str, Path)):
         spec = load_spec(spec)
+    specs = [spec] if isinstance(spec, SweepSpec) else list(spec)
+    if not specs:
+        raise InputError("the sweep has no spec")
+    if len({s.retries for s in specs}) > 1:
+        raise ConfigError(f"the specs of one sweep need the same retries, got {[s.retries for s in specs]}")
     out = prepare_out_dir(Path(out_dir))
-    runs = tuple(expand(spec))
+    runs = tuple({r.id: r for s in specs for r in expand(s)}.values())
     if not runs:
         raise InputError("the sweep has no runs")
     done = {str(r["id"]) for r in read_records(out / "runs.jsonl")}
-    (out / "spec.json").write_text(json.dumps(describe(spec), indent=1, allow_nan=False) + "\n")
-    return SweepPlan(spec, out, runs, tuple(r for r in runs if r.id not in done))
+    described = describe(specs[0]) if len(specs) == 1 else {"specs": [describe(s) for s in specs]}
+    (out / "spec.json").write_text(json.dumps(described, indent=1, allow_nan=False) + "\n")
+    return SweepPlan(specs[0], out, runs, tuple(r for r in runs if r.id not in done))
 
 
 def _cores() -> int:
@@ -135,7 +151,7 @@ def connect(scheduler: str | None = None, workers: int | None = None,
 
 
 def execute(plan: SweepPlan, client: Any | None, runner: Runner = simulate, retries: int | None = None,
-            on_record: RecordCallback | None = None) -> SweepOutcome:
+            on_record: RecordCallback | None = None, summary: bool = True) -> SweepOutcome:
     """Submit the plan's runs (one task each), record each one as it finishes, then write the summary.
 
     Only this process writes runs.jsonl: one flushed line per finished run,
@@ -145,6 +161,7 @@ def execute(plan: SweepPlan, client: Any | None, runner: Runner = simulate, retr
     the scheduler.  On Ctrl-C the runs in flight are cancelled (they run
     again next time), the summary of what is recorded is written and
     KeyboardInterrupt propagates.  With nothing left to run, ``client`` may be None.
+    ``summary=False`` writes no summary files (``vinerow compare`` writes its own).
     """
     from distributed import as_completed
 
@@ -175,9 +192,12 @@ def execute(plan: SweepPlan, client: Any | None, runner: Runner = simulate, retr
             if futures and client is not None:
                 client.cancel([f for f, _ in futures.values()])
             wall_s = time.perf_counter() - start
-            summary = summarize(plan.runs, store.records, wall_s)
-            json_path, html_path = write_summary(summary, plan.out_dir)
-    return SweepOutcome(runs=len(plan.runs), ran=ran, skipped=len(plan.runs) - len(plan.todo), failed=summary["failed"],
+            counts = summarize(plan.runs, store.records, wall_s)
+            json_path: Path | None = None
+            html_path: Path | None = None
+            if summary:
+                json_path, html_path = write_summary(counts, plan.out_dir)
+    return SweepOutcome(runs=len(plan.runs), ran=ran, skipped=len(plan.runs) - len(plan.todo), failed=counts["failed"],
                         wall_s=wall_s, summary_json=json_path, summary_html=html_path, runs_file=store.path)
 
 
@@ -190,15 +210,17 @@ def _outcome(fut: Any) -> dict[str, Any] | None:
     return None
 
 
-def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path, client: Any = None, scheduler: str | None = None,
-              workers: int | None = None, runner: Runner = simulate, on_record: RecordCallback | None = None,
-              timeout_s: float = CONNECT_TIMEOUT_S, retries: int | None = None) -> SweepOutcome:
+def run_sweep(spec: SweepSpec | str | Path | Sequence[SweepSpec], out_dir: str | Path, client: Any = None,
+              scheduler: str | None = None, workers: int | None = None, runner: Runner = simulate,
+              on_record: RecordCallback | None = None, timeout_s: float = CONNECT_TIMEOUT_S,
+              retries: int | None = None, summary: bool = True) -> SweepOutcome:
     """Plan, connect (unless ``client`` is given or nothing is left to run) and execute a sweep.
 
-    See the module docstring; ``retries`` overrides the spec's.
+    See the module docstring; ``spec`` may be several specs (:func:`plan_sweep`),
+    ``retries`` overrides the spec's, ``summary`` is :func:`execute`'s.
     """
     plan = plan_sweep(spec, out_dir)
     if client is not None or not plan.todo:
-        return execute(plan, client, runner, retries=retries, on_record=on_record)
+        return execute(plan, client, runner, retries=retries, on_record=on_record, summary=summary)
     with connect(scheduler, workers, timeout_s) as own:
-        return execute(plan, own, runner, retries=retries, on_record=on_record)
+        return execute(plan, own, runner, retries=retries, on_record=on_record, summary=summary)
