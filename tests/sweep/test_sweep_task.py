@@ -66,3 +66,25 @@ def test_run_task_records_a_vinerow_error_and_lets_others_through_for_retries() 
     ok = run_task(lambda p: {"x": np.float64(np.nan), "n": np.int64(2)}, {"seed": 0})
     assert ok["metrics"] == {"x": None, "n": 2}
     assert ok["status"] == "ok"
+
+
+def test_run_scenarios_hooks_get_the_configs_it_built_and_run_what_they_return() -> None:
+    from dataclasses import replace
+
+    seen: dict[str, Any] = {}
+
+    def edit_pipeline(cfg: Any) -> Any:
+        seen["pipeline"] = cfg
+        return cfg
+
+    def edit_loop(cfg: Any) -> Any:
+        seen["loop"] = cfg
+        return replace(cfg, odometry="truth")
+
+    res = run_scenario("straight", 1, controller="tracking", filter_name="cv", speed_mps=0.4, max_time_s=0.5,
+                       edit_pipeline=edit_pipeline, edit_loop=edit_loop)
+    assert seen["pipeline"].tracking.speed_mps == 0.4
+    assert seen["pipeline"].filter == "cv"
+    assert seen["loop"].max_time_s == 0.5
+    assert seen["loop"].odometry != "truth"
+    assert res.metrics["odometry"] == "truth"
