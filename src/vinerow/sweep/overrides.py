@@ -31,7 +31,7 @@ ROOTS = ("camera", "loop", "pipeline", "world")
 # fields a dotted name may not reach: they are built from the world or have their own root
 FORBIDDEN = {
     "loop.camera": "use camera.* for the camera's settings",
-    "pipeline.mission": "the mission's row sides are built from the world",
+    "pipeline.mission": "the mission is built from the block plan (the one derived from the world, or --plan)",
     "world.rows": "the rows are the scenario's (use a world file for other rows)",
     "world.seed": "the world's seed is the run's seed",
 }
