@@ -65,27 +65,42 @@ class PlaneQuality:
 
 @numba.njit(cache=True, nogil=True)  # type: ignore[misc]
 def _column_counts(points, normal, offset, threshold, bounds, along):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Inliers per image column of an organized cloud, their total, and their min/max along the row."""
+    """Inliers per image column of an organized cloud, their total, and their min/max along the row.
+
+    Branch-free over a flat view of each image row (selects, per-column minima and maxima reduced at the
+    end), so that LLVM vectorises it; the same float64 arithmetic per point, in the same order, as a plain
+    loop with ``continue`` (no fast-math: the counts and extremes are exact and order-independent).
+    """
     h, w = points.shape[0], points.shape[1]
     counts = np.zeros(w, dtype=np.int64)
+    lo_col = np.full(w, np.inf)
+    hi_col = np.full(w, -np.inf)
+    n0, n1, n2 = normal[0], normal[1], normal[2]
+    a0, a1, a2 = along[0], along[1], along[2]
+    b0, b1, b2, b3, b4, b5 = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5]
+    flat = points.reshape(points.size)
+    for v in range(h):
+        row = flat[3 * w * v : 3 * w * (v + 1)]
+        for u in range(w):
+            x = float(row[3 * u])
+            y = float(row[3 * u + 1])
+            z = float(row[3 * u + 2])
+            ok = (x > b0) & (x < b1) & (y > b2) & (y < b3) & (z > b4) & (z < b5)  # NaN fails every comparison
+            r = n0 * x + n1 * y + n2 * z + offset
+            m = ok & (abs(r) < threshold)
+            counts[u] += np.int64(m)
+            s = a0 * x + a1 * y + a2 * z
+            lo = lo_col[u]
+            hi = hi_col[u]
+            lo_col[u] = s if (m & (s < lo)) else lo
+            hi_col[u] = s if (m & (s > hi)) else hi
     total = 0
     lo = np.inf
     hi = -np.inf
-    for v in range(h):
-        for u in range(w):
-            x = float(points[v, u, 0])
-            y = float(points[v, u, 1])
-            z = float(points[v, u, 2])
-            if not (x > bounds[0] and x < bounds[1] and y > bounds[2] and y < bounds[3]
-                    and z > bounds[4] and z < bounds[5]):
-                continue  # NaN fails every comparison
-            r = normal[0] * x + normal[1] * y + normal[2] * z + offset
-            if abs(r) < threshold:
-                counts[u] += 1
-                total += 1
-                s = along[0] * x + along[1] * y + along[2] * z
-                lo = min(lo, s)
-                hi = max(hi, s)
+    for u in range(w):
+        total += counts[u]
+        lo = min(lo, lo_col[u])
+        hi = max(hi, hi_col[u])
     return counts, total, lo, hi
 
 

@@ -337,6 +337,62 @@ def noise_row(out: np.ndarray, klass: np.ndarray, v: int, xn: np.ndarray, yn: np
             out[v, u, 2] = np.float32(zn)
 
 
+@nb.njit(cache=True, nogil=True, error_model="numpy")  # type: ignore[misc,untyped-decorator]
+def cull_tables(segs: np.ndarray, circles: np.ndarray, px: float, py: float, reach_m: float, axis_x: float,
+                axis_y: float, half_width: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """The rows of ``segs`` and ``circles`` a camera at (px, py) can see (``camera.cull`` documents the tests).
+
+    One loop per table instead of some thirty numpy temporaries (0.2 ms a frame on 2,400 segments): the same
+    IEEE operations in the same order (no fast-math), so the same rows are kept, in the same order.
+    """
+    keep = np.empty(segs.shape[0], np.int64)
+    ns = 0
+    reach = reach_m + 0.05
+    far2 = reach * reach * (1.0 + 1e-9)
+    near2 = reach * reach * (1.0 - 1e-9)
+    for j in range(segs.shape[0]):
+        ax = segs[j, 0] - px
+        ay = segs[j, 1] - py
+        bx = segs[j, 2] - px
+        by = segs[j, 3] - py
+        ex = bx - ax
+        ey = by - ay
+        u = min(max(-(ax * ex + ay * ey) / max(ex * ex + ey * ey, 1e-18), 0.0), 1.0)
+        qx = ax + u * ex
+        qy = ay + u * ey
+        q2 = qx * qx + qy * qy
+        if q2 > far2:
+            continue  # far beyond the reach: hypot would say so too (the margin covers its rounding)
+        near = q2 < near2 or math.hypot(qx, qy) < reach
+        da = ax * axis_x + ay * axis_y
+        db = bx * axis_x + by * axis_y
+        la = -ax * axis_y + ay * axis_x
+        lb = -bx * axis_y + by * axis_x
+        front = (da > 0) or (db > 0)
+        wa = half_width * max(da, 0.0)
+        wb = half_width * max(db, 0.0)
+        outside = ((la > wa + 0.3) and (lb > wb + 0.3)) or ((la < -wa - 0.3) and (lb < -wb - 0.3))
+        if near and front and not outside:
+            keep[ns] = j
+            ns += 1
+    seg_out = np.empty((ns, segs.shape[1]))
+    for i in range(ns):
+        seg_out[i, :] = segs[keep[i], :]
+    keep_c = np.empty(circles.shape[0], np.int64)
+    nc = 0
+    for j in range(circles.shape[0]):
+        cx = circles[j, 0] - px
+        cy = circles[j, 1] - py
+        d = cx * axis_x + cy * axis_y
+        if math.hypot(cx, cy) < reach_m + circles[j, 2] and d > -circles[j, 2]:
+            keep_c[nc] = j
+            nc += 1
+    circ_out = np.empty((nc, circles.shape[1]))
+    for i in range(nc):
+        circ_out[i, :] = circles[keep_c[i], :]
+    return seg_out, circ_out
+
+
 render_cloud = nb.njit(**_JIT)(_render_cloud)
 render_cloud_parallel = nb.njit(parallel=True, **_JIT)(_render_cloud)
 

@@ -135,29 +135,17 @@ def cull(segs: FloatArray, circles: FloatArray, px: float, py: float, reach_m: f
 
     ``axis`` is the horizontal optical axis; ``half_width`` the largest
     horizontal tangent of the field of view (rays run at most that far
-    sideways per metre along the axis).
+    sideways per metre along the axis).  A segment is kept when its nearest
+    point is within ``reach_m + 0.05``, one of its ends is in front of the
+    image plane, and its ends are not both more than 0.3 m outside the same
+    side of the horizontal field of view; a circle when its centre is within
+    ``reach_m + radius`` and not more than a radius behind the image plane.
+    One compiled loop per table (``_raycast.cull_tables``); the rows keep
+    their order.
     """
-    if len(segs):
-        ax, ay, bx, by = segs[:, 0] - px, segs[:, 1] - py, segs[:, 2] - px, segs[:, 3] - py
-        da = ax * axis_x + ay * axis_y
-        db = bx * axis_x + by * axis_y
-        la = -ax * axis_y + ay * axis_x
-        lb = -bx * axis_y + by * axis_x
-        # distance from the camera to each segment (not just its ends: segments may be long)
-        ex, ey = bx - ax, by - ay
-        u = np.clip(-(ax * ex + ay * ey) / np.maximum(ex * ex + ey * ey, 1e-18), 0.0, 1.0)
-        near = np.hypot(ax + u * ex, ay + u * ey) < reach_m + 0.05
-        front = (da > 0) | (db > 0)
-        # both ends outside the same side of the horizontal FOV wedge
-        outside = ((la > half_width * np.maximum(da, 0) + 0.3) & (lb > half_width * np.maximum(db, 0) + 0.3)) | (
-            (la < -half_width * np.maximum(da, 0) - 0.3) & (lb < -half_width * np.maximum(db, 0) - 0.3))
-        segs = segs[near & front & ~outside]
-    if len(circles):
-        cx, cy = circles[:, 0] - px, circles[:, 1] - py
-        d = cx * axis_x + cy * axis_y
-        keep = (np.hypot(cx, cy) < reach_m + circles[:, 2]) & (d > -circles[:, 2])
-        circles = circles[keep]
-    return np.ascontiguousarray(segs), np.ascontiguousarray(circles)
+    return _raycast.cull_tables(np.ascontiguousarray(segs, dtype=np.float64),
+                                np.ascontiguousarray(circles, dtype=np.float64), float(px), float(py),
+                                float(reach_m), float(axis_x), float(axis_y), float(half_width))
 
 
 class DepthCamera:
