@@ -1,6 +1,7 @@
 """Benchmark: vinerow's crop + plane fit against PCL and Open3D on the same clouds, in the same run.
 
     taskset -c 0 .venv/bin/python bench/plane.py [--repeats 300] [--peer-repeats 5] [--seeds 5]
+                                                 [--seed-base 1000] [--no-real] [--no-o3d]
 
 Frames: (a) synthetic 640x480 D435 side views of a vine wall at 0.6 m
 (``vinerow.sim.synthetic``, several seeds and yaws, known truth), with the
@@ -23,6 +24,14 @@ truth (synthetic), inlier counts, and the time of
   num_iterations=1000)`` on the same two inputs (conversion to an Open3D
   cloud excluded; the organized one is run once, it is slow).
 
+PCL's time is the one its tool prints: its own timer around the segmentation,
+file reading and writing excluded; a second run with ``-max_it 1`` on the
+dense input shows its fixed cost (the model set-up and the inlier selection
+with one hypothesis).  Issue 13's targets are printed as same-run ratios per
+frame: PCL dense / vinerow (>= 100x on synthetic wall frames; ``--seed-base
+7000`` draws frames held out from every tuning run) and vinerow / one pass
+over the frame's memory (numpy's sum of the float32 frame; <= 3x).
+
 Ratios are peer median / vinerow median.  Also prints the cost of the single
 kernels (one memory pass, one moments pass) and the peak extra memory of one
 fit (tracemalloc), and a numpy-only version of the same algorithm for the
@@ -35,6 +44,7 @@ import argparse
 import gc
 import math
 import re
+import resource
 import shutil
 import statistics
 import subprocess
@@ -75,6 +85,10 @@ class Row:
     pcl_inliers: int = -1
     pcl_dense_ms: float = math.nan  # PCL on the dense cloud of the finite points inside the box
     pcl_dense_inliers: int = -1
+    pcl_dense_1it_ms: float = math.nan  # PCL on the dense cloud with -max_it 1: its fixed cost per call
+    pcl_dense_cpu_ms: float = math.nan  # the tool's process CPU time (startup and file I/O included)
+    pcl_dense_1it_cpu_ms: float = math.nan  # the same with -max_it 1
+    mem_ms: float = math.nan  # one pass over the frame's memory (numpy sum of the float32 frame), same run
     o3d_ms: float = math.nan  # Open3D on the organized frame (NaN included)
     o3d_inliers: int = -1
     o3d_dense_ms: float = math.nan  # Open3D on the dense cloud
@@ -137,12 +151,30 @@ def time_fit(points: np.ndarray, config: PlaneConfig, repeats: int) -> tuple[lis
     return wall, cpu, plane
 
 
-def run_pcl(path: Path, repeats: int) -> tuple[float, int]:
-    times, counts = [], []
+def run_pcl(path: Path, repeats: int, max_it: int = 1000) -> tuple[float, int]:
+    """Median of the segmentation time PCL's tool prints (its own timer: file reading and writing excluded)."""
+    wall, _cpu, count = run_pcl_cpu(path, repeats, max_it)
+    return wall, count
+
+
+def pcl_startup_cpu_ms(tmp: Path, repeats: int) -> float:
+    """The tool's process CPU time on a 100-point plane: its startup, library loading and small-file I/O."""
+    path = tmp / "tiny.pcd"
+    if not path.exists():
+        rng = np.random.default_rng(0)
+        pts = np.column_stack([rng.uniform(-0.2, 0.2, (100, 2)), np.full(100, 0.5)]).astype(np.float32)
+        write_pcd(path, pts, "binary")
+    return run_pcl_cpu(path, repeats)[1]
+
+
+def run_pcl_cpu(path: Path, repeats: int, max_it: int = 1000) -> tuple[float, float, int]:
+    """PCL's printed time, the tool's process CPU time (user + system, ``getrusage``), medians in ms; inliers."""
+    times, cpus, counts = [], [], []
     out = path.with_suffix(".out.pcd")
     for _ in range(repeats):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         proc = subprocess.run(
-            [PCL, str(path), str(out), "-thresh", str(THRESH), "-max_it", "1000"],
+            [PCL, str(path), str(out), "-thresh", str(THRESH), "-max_it", str(max_it)],
             capture_output=True,
             text=True,
             check=True,
@@ -150,9 +182,11 @@ def run_pcl(path: Path, repeats: int) -> tuple[float, int]:
         m = PCL_LINE.search(proc.stdout + proc.stderr)
         if m is None:
             raise RuntimeError(f"cannot parse PCL output: {proc.stdout[-300:]}")
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(1e3 * (after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime))
         times.append(float(m.group(1)))
         counts.append(int(m.group(2)))
-    return statistics.median(times), counts[-1]
+    return statistics.median(times), statistics.median(cpus), counts[-1]
 
 
 def run_o3d(points: np.ndarray, repeats: int) -> tuple[float, int]:
@@ -267,6 +301,44 @@ def call_overhead_us(repeats: int) -> float:
     return statistics.median(ts)
 
 
+def memory_pass_ms(points: np.ndarray, repeats: int) -> float:
+    """Median thread CPU time (ms) of one pass over the frame's memory: numpy's sum of the float32 frame."""
+    flat = np.ascontiguousarray(points, dtype=np.float32).reshape(-1)
+    ts = []
+    for _ in range(repeats):
+        t0 = time.thread_time()
+        flat.sum()
+        ts.append((time.thread_time() - t0) * 1e3)
+    return statistics.median(ts)
+
+
+def _print_targets(rows: list[Row]) -> None:
+    """Issue 13's two plane-fit targets as same-run ratios per row, in CPU time (PCL dense: its crop for free).
+
+    vinerow: the thread CPU median of its fits; memory pass: the thread CPU median of a numpy sum of the
+    frame; PCL: the tool's process CPU time on the dense cloud minus its CPU time on a 100-point cloud (process
+    startup, library loading: what is left is reading the file, about 1 ms for 3 MB, and the segmentation).
+    Beside it the time PCL prints (its own wall-clock timer around the segmentation; on a loaded machine it
+    counts waiting for the cores) and its CPU time with ``-max_it 1`` (on wall frames RANSAC's adaptive count
+    stops after a few iterations anyway: most of PCL's cost is the passes over the points, not the iterations).
+    """
+    print()
+    print("| frame | crop | vinerow CPU ms | memory pass ms | fit / memory pass | PCL printed ms "
+          "| PCL CPU ms | PCL CPU -max_it 1 ms | PCL startup CPU ms | PCL / vinerow (CPU) |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        startup = r.extra.get("pcl_startup_cpu_ms", math.nan)
+        pcl = r.pcl_dense_cpu_ms - startup
+        print(f"| {r.frame} | {'thesis' if r.crop else 'none'} | {r.cpu_median_ms:.3f} | {r.mem_ms:.3f} "
+              f"| {r.cpu_median_ms / r.mem_ms:.2f} | {fmt(r.pcl_dense_ms, '.1f')} | {fmt(r.pcl_dense_cpu_ms, '.1f')} "
+              f"| {fmt(r.pcl_dense_1it_cpu_ms, '.1f')} | {fmt(startup, '.1f')} | {fmt(pcl / r.cpu_median_ms, '.0f')} |")
+    syn = [r for r in rows if not math.isnan(r.err_deg) and not math.isnan(r.pcl_dense_cpu_ms)]
+    if syn:
+        worst = min((r.pcl_dense_cpu_ms - r.extra["pcl_startup_cpu_ms"]) / r.cpu_median_ms for r in syn)
+        print(f"synthetic wall frames: smallest PCL dense / vinerow {worst:.0f}x in CPU time (target >= 100x)")
+    print(f"largest fit / memory pass {max(r.cpu_median_ms / r.mem_ms for r in rows):.2f}x in CPU time (target <= 3x)")
+
+
 def fmt(v: float, spec: str = ".3f") -> str:
     return "-" if (isinstance(v, float) and math.isnan(v)) else format(v, spec)
 
@@ -277,6 +349,9 @@ def main() -> int:
     parser.add_argument("--peer-repeats", type=int, default=5, help="PCL runs and Open3D calls per frame")
     parser.add_argument("--seeds", type=int, default=5, help="synthetic frames")
     parser.add_argument("--no-o3d", action="store_true", help="skip Open3D")
+    parser.add_argument("--seed-base", type=int, default=1000,
+                        help="synthetic frames use seeds seed_base..seed_base+seeds-1 (7000: held-out frames)")
+    parser.add_argument("--no-real", action="store_true", help="synthetic frames only (no ../shared/data)")
     args = parser.parse_args()
 
     have_pcl = Path(PCL).exists()
@@ -294,11 +369,13 @@ def main() -> int:
     yaws = [0.0, 10.0, -15.0, 5.0, 20.0, -8.0, 3.0, 12.0]
     frames: list[tuple[str, np.ndarray, np.ndarray | None, float]] = []
     for s in range(args.seeds):
-        f = synthetic_wall_frame(np.random.default_rng(1000 + s), distance_m=0.6, yaw_deg=yaws[s % len(yaws)])
+        f = synthetic_wall_frame(np.random.default_rng(args.seed_base + s), distance_m=0.6,
+                                 yaw_deg=yaws[s % len(yaws)])
         frames.append((f"synthetic s{s} yaw {yaws[s % len(yaws)]:+.0f}", f.points, f.normal, f.offset_m))
-    for name in REAL:
-        frames.append((name.split("_")[0] + " (real)", read_pcd(DATA / name), None, math.nan))
-    frames.append(("mix6 (real, 6 planes)", mixed_frame(), None, math.nan))
+    if not args.no_real:
+        for name in REAL:
+            frames.append((name.split("_")[0] + " (real)", read_pcd(DATA / name), None, math.nan))
+        frames.append(("mix6 (real, 6 planes)", mixed_frame(), None, math.nan))
 
     try:
         for label, pts, normal, offset in frames:
@@ -340,7 +417,11 @@ def main() -> int:
                 write_pcd(organized_pcd, organized, "binary")
                 if have_pcl:
                     row.pcl_ms, row.pcl_inliers = run_pcl(organized_pcd, args.peer_repeats)
-                    row.pcl_dense_ms, row.pcl_dense_inliers = run_pcl(dense_pcd, args.peer_repeats)
+                    row.pcl_dense_ms, row.pcl_dense_cpu_ms, row.pcl_dense_inliers = run_pcl_cpu(
+                        dense_pcd, args.peer_repeats)
+                    row.pcl_dense_1it_ms, row.pcl_dense_1it_cpu_ms, _ = run_pcl_cpu(dense_pcd, args.peer_repeats, 1)
+                    row.extra["pcl_startup_cpu_ms"] = pcl_startup_cpu_ms(tmp, args.peer_repeats)
+                row.mem_ms = memory_pass_ms(pts, args.repeats)
                 if have_o3d:
                     row.o3d_ms, row.o3d_inliers = run_o3d(organized.reshape(-1, 3), 1)
                     row.o3d_dense_ms, row.o3d_dense_inliers = run_o3d(kept, args.peer_repeats)
@@ -365,7 +446,7 @@ def main() -> int:
             np_times.append((time.perf_counter() - t0) * 1e3)
         costs = kernel_costs(syn, args.repeats)
         peak = peak_memory_bytes(syn, PlaneConfig())
-        peak_nocrop = peak_memory_bytes(frames[args.seeds][1], PlaneConfig(crop=None))
+        peak_nocrop = peak_memory_bytes(frames[min(args.seeds, len(frames) - 1)][1], PlaneConfig(crop=None))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -409,6 +490,7 @@ def main() -> int:
         ratios = [getattr(r, attr) / r.median_ms for r in rows if not math.isnan(getattr(r, attr))]
         if ratios:
             print(f"smallest ratio vs {label}: {min(ratios):.0f}x")
+    _print_targets(rows)
     syn_rows = [r for r in rows if not math.isnan(r.err_deg)]
     if syn_rows:
         print(
