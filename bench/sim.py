@@ -72,7 +72,7 @@ def _instrumented_run(scenario: str, seed: int, max_time_s: float | None,
 
     bucket: dict[str, float] = {}
     original_build, original_loop = sc.build_pipeline, sc.run_closed_loop
-    original_fit, original_quality = pl.fit_plane, pl.plane_quality
+    original_fit, original_quality = pl.fit_plane, pl.plane_coverage
 
     def build(*args: Any, **kwargs: Any) -> Any:
         pipe = original_build(*args, **kwargs)
@@ -88,14 +88,14 @@ def _instrumented_run(scenario: str, seed: int, max_time_s: float | None,
 
     sc.build_pipeline, sc.run_closed_loop = build, loop
     pl.fit_plane = _Timed(original_fit, bucket, "fit")  # type: ignore[assignment]
-    pl.plane_quality = _Timed(original_quality, bucket, "quality")  # type: ignore[assignment]
+    pl.plane_coverage = _Timed(original_quality, bucket, "quality")  # type: ignore[assignment]
     controller, filter_name = _chain(scenario)
     try:
         result = run_scenario(scenario, seed=seed, controller=controller, filter_name=filter_name,
                               max_time_s=max_time_s, full_frames=full_frames)
     finally:
         sc.build_pipeline, sc.run_closed_loop = original_build, original_loop
-        pl.fit_plane, pl.plane_quality = original_fit, original_quality  # type: ignore[assignment]
+        pl.fit_plane, pl.plane_coverage = original_fit, original_quality  # type: ignore[assignment]
     return result, bucket
 
 
@@ -122,7 +122,7 @@ def _print_stages(bucket: dict[str, float], timing: dict[str, float], frames: in
     print("CPU time per camera frame (ms):")
     print(f"  render      {timing['render']:7.3f}   (ray casting + sensor model)")
     print(f"  plane fit   {fit:7.3f}   (crop folded in)")
-    print(f"  coverage    {quality:7.3f}   (perception.quality screening)")
+    print(f"  coverage    {quality:7.3f}   (perception.quality.plane_coverage screening)")
     print(f"  wall        {ms.get('perception', 0.0) - fit - quality:7.3f}   (plane -> wall, checks)")
     print(f"  filter      {ms.get('filter', 0.0):7.3f}")
     print(f"  control     {ms.get('control', 0.0):7.3f}")

@@ -52,7 +52,7 @@ from vinerow.estimation.localisation import RowAnchoring
 from vinerow.geometry import Transform, wall_from_plane
 from vinerow.perception.laser import region_minima
 from vinerow.perception.plane import PlaneConfig, fit_plane
-from vinerow.perception.quality import QualityConfig, plane_quality
+from vinerow.perception.quality import QualityConfig, plane_coverage
 from vinerow.records import (
     ControllerName,
     Decision,
@@ -274,10 +274,10 @@ class RowPipeline:
             entry = self.config.entry_min_coverage
             min_cov = min_cov if entry is None else min(min_cov, entry)
         if wall is not None and min_cov is not None:
-            q = plane_quality(points, plane, self.config.plane.crop, self._quality)
-            self.last_coverage = q.coverage
-            if q.coverage < min_cov:
-                return plane, None, f"partial plane: inliers cover {q.coverage:.2f} of the view < {min_cov:g}"
+            coverage = plane_coverage(points, plane, self.config.plane.crop, self._quality)
+            self.last_coverage = coverage
+            if coverage < min_cov:
+                return plane, None, f"partial plane: inliers cover {coverage:.2f} of the view < {min_cov:g}"
         return plane, wall, error
 
     def _wall(self, plane: Plane, stamp_s: float) -> tuple[WallMeasurement | None, str]:

@@ -104,6 +104,43 @@ def _column_counts(points, normal, offset, threshold, bounds, along):  # type: i
     return counts, total, lo, hi
 
 
+@numba.njit(cache=True, nogil=True)  # type: ignore[misc]
+def _covered_columns(points, normal, offset, threshold, bounds, need):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """How many image columns hold at least ``need`` inliers: the coverage count of :func:`_column_counts`.
+
+    The same per-point test, but each band of 16 columns is read row by row only until every column in it has
+    its ``need`` inliers: on a wall that fills the view that is a few rows, not the frame; a column that never
+    gets there is read to the bottom (the worst case reads the frame once, as :func:`_column_counts` does).
+    """
+    h, w = points.shape[0], points.shape[1]
+    counts = np.zeros(16, dtype=np.int64)
+    covered = 0
+    for u0 in range(0, w, 16):
+        u1 = min(w, u0 + 16)
+        for j in range(u1 - u0):
+            counts[j] = 0
+        left = u1 - u0
+        for v in range(h):
+            for u in range(u0, u1):
+                if counts[u - u0] >= need:
+                    continue
+                x = float(points[v, u, 0])
+                y = float(points[v, u, 1])
+                z = float(points[v, u, 2])
+                if not (x > bounds[0] and x < bounds[1] and y > bounds[2] and y < bounds[3]
+                        and z > bounds[4] and z < bounds[5]):
+                    continue  # NaN fails every comparison
+                r = normal[0] * x + normal[1] * y + normal[2] * z + offset
+                if abs(r) < threshold:
+                    counts[u - u0] += 1
+                    if counts[u - u0] >= need:
+                        left -= 1
+            if left == 0:
+                break
+        covered += (u1 - u0) - left
+    return covered
+
+
 def _inlier_mask(
     points: NDArray[np.floating], plane: Plane, crop: CropBox | None, threshold_m: float
 ) -> NDArray[np.bool_]:
@@ -160,3 +197,32 @@ def plane_quality(
     view = 2.0 * depth * math.tan(math.radians(config.hfov_deg) / 2.0)
     coverage = min(1.0, extent / view) if view > 0 else 0.0
     return PlaneQuality(coverage=coverage, inliers=count, extent_m=extent)
+
+
+def plane_coverage(
+    points: NDArray[np.floating],
+    plane: Plane,
+    crop: CropBox | None = None,
+    config: QualityConfig = QualityConfig(),
+) -> float:
+    """``plane_quality(points, plane, crop, config).coverage``, without counting what the coverage does not need.
+
+    For organized clouds each band of image columns is read only until every column in it is covered (a few
+    rows of a wall that fills the view; the whole frame at worst); the same value, exactly.  Unorganized
+    clouds go through :func:`plane_quality`.  Raises :class:`~vinerow.errors.InvalidCloud` for a bad cloud.
+    """
+    if not isinstance(config, QualityConfig):
+        raise ConfigError(f"config must be a QualityConfig, got {type(config).__name__}")
+    if not isinstance(plane, Plane):
+        raise InvalidCloud(f"plane must be a Plane, got {type(plane).__name__}")
+    as_point_rows(points)  # validates shape and dtype
+    if points.ndim != 3:
+        return plane_quality(points, plane, crop, config).coverage
+    n = np.asarray(plane.normal, dtype=np.float64)
+    (nx, ny, nz), (ux, uy, uz) = (float(c) for c in n), (float(c) for c in config.up_camera)
+    if math.sqrt((ny * uz - nz * uy) ** 2 + (nz * ux - nx * uz) ** 2 + (nx * uy - ny * ux) ** 2) < 1e-6:
+        return 0.0  # a horizontal plane (ground): no row direction, no coverage (as plane_quality)
+    bounds = np.array(crop.bounds() if crop is not None else (-np.inf, np.inf) * 3, dtype=np.float64)
+    covered = _covered_columns(np.ascontiguousarray(points), n, float(plane.offset_m), float(config.threshold_m),
+                               bounds, int(config.min_column_inliers))
+    return int(covered) / float(points.shape[1])
