@@ -18,8 +18,9 @@ physics, 10 Hz arbiter, once after a warm-up (numba compile).  Prints:
 - CPU time per camera frame of each stage (``time.thread_time``, the loop's
   clock in this run): rendering (ray casting + sensor model), perception
   split into the plane fit (crop folded in) and the coverage screening
-  (``perception.quality``), wall + filter, control, the vehicle (arbiter +
-  robot physics + collision checks) and the rest of the loop;
+  (``perception.quality.plane_coverage``; ``plane_quality`` in older
+  trees), wall + filter, control, the vehicle (arbiter + robot physics)
+  and the rest of the loop (collision checks, odometry, recording);
 - the render-only peers, same poses, same run: the crop band that
   ``vinerow sim`` renders when nothing records the frames, the full frame
   (``--full-frames``, recording), and the crop band on two numba threads.
@@ -72,7 +73,8 @@ def _instrumented_run(scenario: str, seed: int, max_time_s: float | None,
 
     bucket: dict[str, float] = {}
     original_build, original_loop = sc.build_pipeline, sc.run_closed_loop
-    original_fit, original_quality = pl.fit_plane, pl.plane_coverage
+    screening = "plane_coverage" if hasattr(pl, "plane_coverage") else "plane_quality"  # older trees: the latter
+    original_fit, original_quality = pl.fit_plane, getattr(pl, screening)
 
     def build(*args: Any, **kwargs: Any) -> Any:
         pipe = original_build(*args, **kwargs)
@@ -88,14 +90,15 @@ def _instrumented_run(scenario: str, seed: int, max_time_s: float | None,
 
     sc.build_pipeline, sc.run_closed_loop = build, loop
     pl.fit_plane = _Timed(original_fit, bucket, "fit")  # type: ignore[assignment]
-    pl.plane_coverage = _Timed(original_quality, bucket, "quality")  # type: ignore[assignment]
+    setattr(pl, screening, _Timed(original_quality, bucket, "quality"))
     controller, filter_name = _chain(scenario)
     try:
         result = run_scenario(scenario, seed=seed, controller=controller, filter_name=filter_name,
                               max_time_s=max_time_s, full_frames=full_frames)
     finally:
         sc.build_pipeline, sc.run_closed_loop = original_build, original_loop
-        pl.fit_plane, pl.plane_coverage = original_fit, original_quality  # type: ignore[assignment]
+        pl.fit_plane = original_fit  # type: ignore[assignment]
+        setattr(pl, screening, original_quality)
     return result, bucket
 
 
@@ -126,9 +129,9 @@ def _print_stages(bucket: dict[str, float], timing: dict[str, float], frames: in
     print(f"  wall        {ms.get('perception', 0.0) - fit - quality:7.3f}   (plane -> wall, checks)")
     print(f"  filter      {ms.get('filter', 0.0):7.3f}")
     print(f"  control     {ms.get('control', 0.0):7.3f}")
-    print(f"  vehicle     {timing['vehicle']:7.3f}   (arbiter 10 Hz + physics 100 Hz + collision checks)")
+    print(f"  vehicle     {timing['vehicle']:7.3f}   (arbiter 10 Hz + physics 100 Hz)")
     other = 1e3 * cpu_s / frames - timing["render"] - timing["pipeline"] - timing["vehicle"]
-    print(f"  loop rest   {other:7.3f}   (recording, metrics, progress, Python)")
+    print(f"  loop rest   {other:7.3f}   (collision checks, odometry, recording, Python)")
     print(f"  total       {1e3 * cpu_s / frames:7.3f}   (process CPU time / frames)")
 
 

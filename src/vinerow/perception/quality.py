@@ -156,6 +156,15 @@ def _inlier_mask(
     return np.asarray(mask, dtype=bool)
 
 
+def _checked(points: NDArray[np.floating], plane: Plane, config: QualityConfig) -> NDArray[np.floating]:
+    """The cloud as ``(N, 3)`` rows after the argument checks both entry points share."""
+    if not isinstance(config, QualityConfig):
+        raise ConfigError(f"config must be a QualityConfig, got {type(config).__name__}")
+    if not isinstance(plane, Plane):
+        raise InvalidCloud(f"plane must be a Plane, got {type(plane).__name__}")
+    return as_point_rows(points)  # validates shape and dtype
+
+
 def plane_quality(
     points: NDArray[np.floating],
     plane: Plane,
@@ -166,11 +175,7 @@ def plane_quality(
 
     Raises :class:`~vinerow.errors.InvalidCloud` for a bad cloud.
     """
-    if not isinstance(config, QualityConfig):
-        raise ConfigError(f"config must be a QualityConfig, got {type(config).__name__}")
-    if not isinstance(plane, Plane):
-        raise InvalidCloud(f"plane must be a Plane, got {type(plane).__name__}")
-    rows = as_point_rows(points)  # validates shape and dtype
+    rows = _checked(points, plane, config)
     n = np.asarray(plane.normal, dtype=np.float64)
     up = np.asarray(config.up_camera, dtype=np.float64)
     along = np.cross(n, up)
@@ -211,11 +216,7 @@ def plane_coverage(
     rows of a wall that fills the view; the whole frame at worst); the same value, exactly.  Unorganized
     clouds go through :func:`plane_quality`.  Raises :class:`~vinerow.errors.InvalidCloud` for a bad cloud.
     """
-    if not isinstance(config, QualityConfig):
-        raise ConfigError(f"config must be a QualityConfig, got {type(config).__name__}")
-    if not isinstance(plane, Plane):
-        raise InvalidCloud(f"plane must be a Plane, got {type(plane).__name__}")
-    as_point_rows(points)  # validates shape and dtype
+    _checked(points, plane, config)
     if points.ndim != 3:
         return plane_quality(points, plane, crop, config).coverage
     n = np.asarray(plane.normal, dtype=np.float64)
