@@ -65,28 +65,80 @@ class PlaneQuality:
 
 @numba.njit(cache=True, nogil=True)  # type: ignore[misc]
 def _column_counts(points, normal, offset, threshold, bounds, along):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Inliers per image column of an organized cloud, their total, and their min/max along the row."""
+    """Inliers per image column of an organized cloud, their total, and their min/max along the row.
+
+    Branch-free over a flat view of each image row (selects, per-column minima and maxima reduced at the
+    end), so that LLVM vectorises it; the same float64 arithmetic per point, in the same order, as a plain
+    loop with ``continue`` (no fast-math: the counts and extremes are exact and order-independent).
+    """
     h, w = points.shape[0], points.shape[1]
     counts = np.zeros(w, dtype=np.int64)
+    lo_col = np.full(w, np.inf)
+    hi_col = np.full(w, -np.inf)
+    n0, n1, n2 = normal[0], normal[1], normal[2]
+    a0, a1, a2 = along[0], along[1], along[2]
+    b0, b1, b2, b3, b4, b5 = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5]
+    flat = points.reshape(points.size)
+    for v in range(h):
+        row = flat[3 * w * v : 3 * w * (v + 1)]
+        for u in range(w):
+            x = float(row[3 * u])
+            y = float(row[3 * u + 1])
+            z = float(row[3 * u + 2])
+            ok = (x > b0) & (x < b1) & (y > b2) & (y < b3) & (z > b4) & (z < b5)  # NaN fails every comparison
+            r = n0 * x + n1 * y + n2 * z + offset
+            m = ok & (abs(r) < threshold)
+            counts[u] += np.int64(m)
+            s = a0 * x + a1 * y + a2 * z
+            lo = lo_col[u]
+            hi = hi_col[u]
+            lo_col[u] = s if (m & (s < lo)) else lo
+            hi_col[u] = s if (m & (s > hi)) else hi
     total = 0
     lo = np.inf
     hi = -np.inf
-    for v in range(h):
-        for u in range(w):
-            x = float(points[v, u, 0])
-            y = float(points[v, u, 1])
-            z = float(points[v, u, 2])
-            if not (x > bounds[0] and x < bounds[1] and y > bounds[2] and y < bounds[3]
-                    and z > bounds[4] and z < bounds[5]):
-                continue  # NaN fails every comparison
-            r = normal[0] * x + normal[1] * y + normal[2] * z + offset
-            if abs(r) < threshold:
-                counts[u] += 1
-                total += 1
-                s = along[0] * x + along[1] * y + along[2] * z
-                lo = min(lo, s)
-                hi = max(hi, s)
+    for u in range(w):
+        total += counts[u]
+        lo = min(lo, lo_col[u])
+        hi = max(hi, hi_col[u])
     return counts, total, lo, hi
+
+
+@numba.njit(cache=True, nogil=True)  # type: ignore[misc]
+def _covered_columns(points, normal, offset, threshold, bounds, need):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """How many image columns hold at least ``need`` inliers: the coverage count of :func:`_column_counts`.
+
+    The same per-point test, but each band of 16 columns is read row by row only until every column in it has
+    its ``need`` inliers: on a wall that fills the view that is a few rows, not the frame; a column that never
+    gets there is read to the bottom (the worst case reads the frame once, as :func:`_column_counts` does).
+    """
+    h, w = points.shape[0], points.shape[1]
+    counts = np.zeros(16, dtype=np.int64)
+    covered = 0
+    for u0 in range(0, w, 16):
+        u1 = min(w, u0 + 16)
+        for j in range(u1 - u0):
+            counts[j] = 0
+        left = u1 - u0
+        for v in range(h):
+            for u in range(u0, u1):
+                if counts[u - u0] >= need:
+                    continue
+                x = float(points[v, u, 0])
+                y = float(points[v, u, 1])
+                z = float(points[v, u, 2])
+                if not (x > bounds[0] and x < bounds[1] and y > bounds[2] and y < bounds[3]
+                        and z > bounds[4] and z < bounds[5]):
+                    continue  # NaN fails every comparison
+                r = normal[0] * x + normal[1] * y + normal[2] * z + offset
+                if abs(r) < threshold:
+                    counts[u - u0] += 1
+                    if counts[u - u0] >= need:
+                        left -= 1
+            if left == 0:
+                break
+        covered += (u1 - u0) - left
+    return covered
 
 
 def _inlier_mask(
@@ -104,6 +156,15 @@ def _inlier_mask(
     return np.asarray(mask, dtype=bool)
 
 
+def _checked(points: NDArray[np.floating], plane: Plane, config: QualityConfig) -> NDArray[np.floating]:
+    """The cloud as ``(N, 3)`` rows after the argument checks both entry points share."""
+    if not isinstance(config, QualityConfig):
+        raise ConfigError(f"config must be a QualityConfig, got {type(config).__name__}")
+    if not isinstance(plane, Plane):
+        raise InvalidCloud(f"plane must be a Plane, got {type(plane).__name__}")
+    return as_point_rows(points)  # validates shape and dtype
+
+
 def plane_quality(
     points: NDArray[np.floating],
     plane: Plane,
@@ -114,11 +175,7 @@ def plane_quality(
 
     Raises :class:`~vinerow.errors.InvalidCloud` for a bad cloud.
     """
-    if not isinstance(config, QualityConfig):
-        raise ConfigError(f"config must be a QualityConfig, got {type(config).__name__}")
-    if not isinstance(plane, Plane):
-        raise InvalidCloud(f"plane must be a Plane, got {type(plane).__name__}")
-    rows = as_point_rows(points)  # validates shape and dtype
+    rows = _checked(points, plane, config)
     n = np.asarray(plane.normal, dtype=np.float64)
     up = np.asarray(config.up_camera, dtype=np.float64)
     along = np.cross(n, up)
@@ -145,3 +202,28 @@ def plane_quality(
     view = 2.0 * depth * math.tan(math.radians(config.hfov_deg) / 2.0)
     coverage = min(1.0, extent / view) if view > 0 else 0.0
     return PlaneQuality(coverage=coverage, inliers=count, extent_m=extent)
+
+
+def plane_coverage(
+    points: NDArray[np.floating],
+    plane: Plane,
+    crop: CropBox | None = None,
+    config: QualityConfig = QualityConfig(),
+) -> float:
+    """``plane_quality(points, plane, crop, config).coverage``, without counting what the coverage does not need.
+
+    For organized clouds each band of image columns is read only until every column in it is covered (a few
+    rows of a wall that fills the view; the whole frame at worst); the same value, exactly.  Unorganized
+    clouds go through :func:`plane_quality`.  Raises :class:`~vinerow.errors.InvalidCloud` for a bad cloud.
+    """
+    _checked(points, plane, config)
+    if points.ndim != 3:
+        return plane_quality(points, plane, crop, config).coverage
+    n = np.asarray(plane.normal, dtype=np.float64)
+    (nx, ny, nz), (ux, uy, uz) = (float(c) for c in n), (float(c) for c in config.up_camera)
+    if math.sqrt((ny * uz - nz * uy) ** 2 + (nz * ux - nx * uz) ** 2 + (nx * uy - ny * ux) ** 2) < 1e-6:
+        return 0.0  # a horizontal plane (ground): no row direction, no coverage (as plane_quality)
+    bounds = np.array(crop.bounds() if crop is not None else (-np.inf, np.inf) * 3, dtype=np.float64)
+    covered = _covered_columns(np.ascontiguousarray(points), n, float(plane.offset_m), float(config.threshold_m),
+                               bounds, int(config.min_column_inliers))
+    return int(covered) / float(points.shape[1])
