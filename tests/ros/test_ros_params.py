@@ -142,3 +142,47 @@ def test_parameters_are_on_the_server_and_bad_ones_stop_the_node(ros_node: Any, 
     assert {p.name for p in GAMEPAD_PARAMS} == {"device", "layout", "rate", "autorepeat_rate", "frame_id"}
     assert good.poll() is None
     assert motion.poll() is None
+
+
+class FakeRospy(FakeParams):
+    """FakeParams plus the logging set_priority uses."""
+
+    def __init__(self, given: dict[str, Any]) -> None:
+        super().__init__(given)
+        self.warnings: list[str] = []
+
+    def get_name(self) -> str:
+        return "/fake"
+
+    def logwarn(self, text: str) -> None:
+        self.warnings.append(text)
+
+
+@pytest.mark.parametrize("bad", [-21, 20, 1.5, "high", True])
+def test_a_bad_nice_value_stops_the_node(bad: Any) -> None:
+    from vinerow.ros._node import set_priority
+
+    with pytest.raises(ConfigError, match=r"~nice"):
+        set_priority(FakeRospy({"nice": bad}))
+
+
+def test_nice_zero_leaves_the_priority_and_a_refused_one_warns(monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+
+    from vinerow.ros._node import set_priority
+
+    calls: list[int] = []
+    monkeypatch.setattr(os, "setpriority", lambda _which, _who, value: calls.append(value))
+    assert set_priority(FakeRospy({})) == 0
+    assert calls == []
+    assert set_priority(FakeRospy({"nice": 5})) == 5
+    assert calls == [5]
+
+    def refuse(_which: int, _who: int, _value: int) -> None:
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "setpriority", refuse)
+    rospy = FakeRospy({"nice": -10})
+    assert set_priority(rospy) == -10
+    assert len(rospy.warnings) == 1
+    assert "CAP_SYS_NICE" in rospy.warnings[0]

@@ -136,8 +136,10 @@ def test_a_block_run_reports_the_headland_excursion_and_each_sides_entry_error()
     m = res.metrics
     expected = headland_excursion_m(w.centerlines, w.spec.headland_m, res.x, res.y, res.yaw, LoopConfig().footprint_m)
     assert m["headland_excursion_m"] == expected
-    # today's 2wd bulb turn, started about 1 m into the 6 m headland, grazes its edge (a few cm here)
-    assert 0.0 <= m["headland_excursion_m"] < 0.5
+    # the plan-only mission (issue 14) has no row length here, so its first row end is found from the canopy and
+    # the 2wd bulb turn starts further out: it leaves this 6 m headland by about 1.3 m (the headland-aware turn
+    # planner, control.turns, is not wired into the mission yet); the metric must see it
+    assert m["headland_excursion_m"] > 0.0
     first, second = m["row_sides"][:2]
     assert abs(first["entry_error_m"]) < 0.02  # the run starts on the first side's line
     assert math.isfinite(second["entry_error_m"])  # reached after the turn

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -171,6 +172,7 @@ def spin(name: str, node: Callable[[Any], Any], argv: Sequence[str] | None) -> i
     """
     rospy = init_node(name, argv)
     try:
+        set_priority(rospy)
         node(rospy)
     except VinerowError as exc:
         rospy.logfatal(f"{rospy.get_name()} not started: {exc}")
@@ -178,6 +180,28 @@ def spin(name: str, node: Callable[[Any], Any], argv: Sequence[str] | None) -> i
         return EXIT_BAD_PARAMETER
     rospy.spin()
     return 0
+
+
+NICE_RANGE = (-20, 19)  # Linux nice values; lower runs first
+
+
+def set_priority(rospy: Any) -> int:
+    """Apply the node's ``~nice`` parameter (0: unchanged) before it starts its threads, which inherit it.
+
+    A robot's row follower should run ahead of background work (logging, compression, a user's scripts): with
+    two busy processes on a 2-core machine, ``_nice:=-10`` keeps the decision latency p99 under 50 ms where the
+    default priority does not (docs/ros.md "Latency"). Lowering the value needs root or CAP_SYS_NICE; without
+    it the node warns and runs at the default priority.
+    """
+    value = check_integer(param(rospy, "nice", 0), "~nice", minimum=NICE_RANGE[0], maximum=NICE_RANGE[1],
+                          error=ConfigError)
+    if value != 0:
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, value)
+        except OSError as exc:
+            rospy.logwarn(f"{rospy.get_name()}: ~nice {value} not applied ({exc.strerror}; needs CAP_SYS_NICE), "
+                          "running at the default priority")
+    return value
 
 
 LATENCY_WARN_MS = 50.0  # the decision latency bound of issue 15: a p99 above it is a WARN
