@@ -132,7 +132,7 @@ def test_a_block_run_reports_the_headland_excursion_and_each_sides_entry_error()
     from vinerow.sim.scenarios import run_scenario
 
     w = World.from_spec(block_spec(seed=5, rows=2, length_m=6.0))
-    res = run_scenario("block", world=w, max_time_s=60.0, camera=CameraConfig(width_px=320, height_px=240))
+    res = run_scenario("block", world=w, max_time_s=100.0, camera=CameraConfig(width_px=320, height_px=240))
     m = res.metrics
     expected = headland_excursion_m(w.centerlines, w.spec.headland_m, res.x, res.y, res.yaw, LoopConfig().footprint_m)
     assert m["headland_excursion_m"] == expected
