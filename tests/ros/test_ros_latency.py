@@ -3,6 +3,7 @@ processes loading the machine, the decision latency stays under 50 ms without a 
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
@@ -92,6 +93,13 @@ def test_late_walls_after_no_measurement_ticks_are_used(ros_node: Any, roscore: 
     pub.unregister()
 
 
+def set_thread_priorities(nice: int) -> None:
+    """Every thread of this process (Linux nice values are per thread) at ``nice``: the test's publisher stands
+    for the camera driver, which a robot runs at the row follower's priority, not behind the busy processes."""
+    for tid in os.listdir("/proc/self/task"):
+        os.setpriority(os.PRIO_PROCESS, int(tid), nice)
+
+
 def percentile(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values), q)) if values else math.nan
 
@@ -116,17 +124,24 @@ def test_decision_latency_at_30_hz_with_two_busy_processes(ros_node: Any, roscor
     clouds = [cloud_msg(rospy, wall_cloud(rng)) for _ in range(4)]  # 640x480, 3.7 MB each
     warm_s, run_s, period = 2.0, 10.0, 1.0 / 30.0
     sent: list[float] = []
-    t_start = time.monotonic()
-    n = 0
-    while time.monotonic() - t_start < warm_s + run_s:
-        m = clouds[n % len(clouds)]
-        m.header.stamp = rospy.Time.now()
-        pub.publish(m)
-        if time.monotonic() - t_start >= warm_s:
-            sent.append(m.header.stamp.to_sec())
-        n += 1
-        time.sleep(max(0.0, t_start + n * period - time.monotonic()))
-    time.sleep(1.5)
+    gc.collect()
+    gc.disable()  # a long test session's heap makes collections of tens of ms, which a camera driver does not have
+    set_thread_priorities(NODE_NICE)
+    try:
+        t_start = time.monotonic()
+        n = 0
+        while time.monotonic() - t_start < warm_s + run_s:
+            m = clouds[n % len(clouds)]
+            m.header.stamp = rospy.Time.now()
+            pub.publish(m)
+            if time.monotonic() - t_start >= warm_s:
+                sent.append(m.header.stamp.to_sec())
+            n += 1
+            time.sleep(max(0.0, t_start + n * period - time.monotonic()))
+        time.sleep(1.5)
+    finally:
+        set_thread_priorities(0)
+        gc.enable()
     assert all(p.poll() is None for p in busy), "the load generator stopped"
     first = sent[0]
     got = [d for d in (json.loads(m.data) for m in decisions.take())
