@@ -445,18 +445,9 @@ def test_ros_up_starts_the_pipeline_and_stops_it(ros_node: Any, roscore: str, st
     proc.send_signal(signal.SIGINT)
     proc.wait(20)
     # every child went with it: their XML-RPC servers are gone
+    from ros_helpers import node_alive
 
-    def gone(name: str) -> bool:
-        code, _, uri = master.lookupNode("/pytest", name)
-        if code != 1:
-            return True
-        try:
-            xmlrpc.client.ServerProxy(uri).getPid("/pytest")
-        except OSError:
-            return True
-        return False
-
-    wait_until(lambda: all(gone(n) for n in wanted), 15, "the nodes to stop")
+    wait_until(lambda: not any(node_alive(roscore, n) for n in wanted), 15, "the nodes to stop")
 
 
 def test_software_in_the_loop_sim_drives_the_real_nodes(ros_node: Any, roscore: str, start_node: Any) -> None:
